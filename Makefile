@@ -1,0 +1,47 @@
+# Scout toolchain. The two commands a new user runs: `make demo` and `make test`.
+# Each does its own set-up: Debian packages (apt-get, when missing), .venv, pip install -e .[dev].
+SHELL := /bin/bash
+VENV   := .venv
+PY     := $(VENV)/bin/python
+BUILD  := build
+ROBOT  ?= scout3
+DEB_PACKAGES := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1 libelf-dev avrdude pkg-config
+
+.PHONY: all setup deps venv demo test bench clean
+all: firmware
+
+# Debian packages: installed only when one is missing (needs root, as on this project's machines).
+deps: $(BUILD)/.deps-ok
+$(BUILD)/.deps-ok:
+	@missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  if [ "$$(id -u)" != 0 ]; then echo "error: need root to apt-get install$$missing" >&2; exit 1; fi; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
+	@mkdir -p $(BUILD) && touch $@
+
+venv: $(VENV)/.installed
+$(VENV)/.installed: pyproject.toml
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip >/dev/null
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $@
+
+setup: deps venv
+
+# The firmware, the simulator bridge and their generated inputs live in their own fragments.
+-include firmware/firmware.mk
+-include hil_sim/hil.mk
+
+demo: setup
+	$(PY) -m scout_codegen.cli demo --robot $(ROBOT) --out $(BUILD)/demo
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts=""
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,109 @@
+"""Symbolic rigid-body dynamics: M(q), Christoffel Cbar(q, qd), g(q), with a payload parameter.
+
+Lagrangian form from link Jacobians: M = sum m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i, plus
+a point payload m_p at the end effector, kept as the symbol `m_p` so one derivation serves
+every payload. Cbar_kj = sum_i Gamma_ijk qd_i with the Christoffel symbols of M, so that
+c = Cbar qd and Mdot - 2 Cbar is skew. g = dV/dq. The result is cached on disk by the
+description's hash (and this module's version), since sympy derivation dominates start-up.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import sympy as sp
+
+from . import kinematics
+from .kinematics import _exact
+from .robot import RobotSpec
+
+MODEL_VERSION = "dyn-3"   # bump when the derivation changes, to invalidate caches
+
+
+@dataclass
+class SymbolicModel:
+    q: list[sp.Symbol]
+    qd: list[sp.Symbol]
+    mp: sp.Symbol
+    fk: sp.Matrix          # 4x4, T_0^n
+    jacobian: sp.Matrix    # 6xn
+    M: sp.Matrix           # nxn
+    Cbar: sp.Matrix        # nxn
+    g: sp.Matrix           # n
+
+
+def _simplify(e, n: int):
+    # Trig simplification pays off in emitted op counts for small arms and costs minutes for
+    # large ones; beyond 4 joints the expressions are left expanded-free and CSE does the work.
+    if n <= 4:
+        return sp.trigsimp(sp.expand(e))
+    return e
+
+
+def derive(spec: RobotSpec) -> SymbolicModel:
+    n = spec.n
+    q = list(sp.symbols(f"q0:{n}", real=True))
+    qd = list(sp.symbols(f"qd0:{n}", real=True))
+    mp = sp.Symbol("m_p", nonnegative=True)
+    Ts = kinematics.frames(spec, q)
+    gvec = sp.Matrix([_exact(x) for x in spec.gravity])
+
+    M = sp.zeros(n, n)
+    V = sp.Integer(0)
+    for i, link in enumerate(spec.links):
+        T = Ts[i + 1]
+        R, o = T[:3, :3], T[:3, 3]
+        pc = o + R * sp.Matrix([_exact(x) for x in link.com])
+        Jv = kinematics.point_jacobian(pc, q)
+        Jw = kinematics.angular_jacobian(spec, Ts, i + 1)
+        I = sp.Matrix([[_exact(x) for x in row] for row in link.inertia_matrix()])
+        m = _exact(link.mass)
+        M += m * Jv.T * Jv + Jw.T * (R * I * R.T) * Jw
+        V += -m * (gvec.T * pc)[0]
+    pe = Ts[-1][:3, 3]
+    Jve = kinematics.point_jacobian(pe, q)
+    M += mp * Jve.T * Jve
+    V += -mp * (gvec.T * pe)[0]
+
+    M = M.applyfunc(lambda e: _simplify(e, n))
+    M = (M + M.T) / 2 if n > 4 else M
+    g = sp.Matrix([_simplify(sp.diff(V, qi), n) for qi in q])
+
+    dM = [M.diff(qi) for qi in q]
+    Cbar = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            Cbar[k, j] = _simplify(sum(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])
+                                       * qd[i] for i in range(n)), n)
+    return SymbolicModel(q=q, qd=qd, mp=mp, fk=Ts[-1].applyfunc(lambda e: _simplify(e, n)),
+                         jacobian=kinematics.geometric_jacobian(spec, Ts, q).applyfunc(
+                             lambda e: _simplify(e, n)),
+                         M=M, Cbar=Cbar, g=g)
+
+
+def cache_dir() -> Path:
+    d = os.environ.get("SCOUT_CACHE_DIR")
+    if d:
+        return Path(d)
+    return Path(__file__).resolve().parents[2] / "build" / "cache"
+
+
+def derive_cached(spec: RobotSpec) -> SymbolicModel:
+    key = hashlib.sha256(f"{MODEL_VERSION}:{spec.digest}:{sp.__version__}".encode()).hexdigest()[:20]
+    path = cache_dir() / f"model-{spec.name}-{key}.pkl"
+    if path.exists():
+        try:
+            with path.open("rb") as f:
+                return pickle.load(f)
+        except Exception:       # a stale or torn cache file is rebuilt, never trusted
+            pass
+    model = derive(spec)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    with tmp.open("wb") as f:
+        pickle.dump(model, f)
+    os.replace(tmp, path)       # atomic: a concurrent reader never sees half a file
+    return model

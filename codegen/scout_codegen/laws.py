@@ -1,0 +1,127 @@
+"""Control laws with one interface: gain(x) and control(x, x_des[, f_e]).
+
+u = -G(x) (x - x_des) + u_add(x)   (eq. 53, in tracking form): the SDC matrices are evaluated at
+the measured state x, the quadratic term acts on the tracking error, and u_add (gravity,
+Coulomb compensation at the desired velocity, minus J^T f_e) is added.
+Families: exact SDRE (a Riccati solve per call, the reference), PSA of order N around an
+expansion point, and the closed form for Q = diag(q I, 0), R = r I, equal viscous friction
+with Cbar neglected (control.md section 3):  G(q) = [sqrt(q/r) I, sqrtm(bv^2 I + 2 sqrt(q/r) M) - bv I].
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import sqrtm
+
+from .psa import PSA
+from .riccati import exact_sdre_gain
+from .sdc import sdc, u_add
+
+
+def weights(robot, Q=None, R=None):
+    Q = np.diag(robot.spec.control.Q_diag) if Q is None else np.asarray(Q, float)
+    R = np.diag(robot.spec.control.R_diag) if R is None else np.asarray(R, float)
+    return Q, R
+
+
+class Law:
+    name = "law"
+
+    def __init__(self, robot, Q=None, R=None):
+        self.robot = robot
+        self.Q, self.R = weights(robot, Q, R)
+        self.n = robot.n
+        self.nx = self.Q.shape[0]
+
+    def gain(self, x) -> np.ndarray:
+        raise NotImplementedError
+
+    def control(self, x, x_des, f_e=None) -> np.ndarray:
+        x = np.asarray(x, float)
+        x_des = np.asarray(x_des, float)
+        n = self.n
+        qd_des = x_des[self.nx - n:] if self.robot.flexible is None else x_des[2 * n:3 * n]
+        return -self.gain(x) @ (x - x_des) + u_add(self.robot, x, f_e, qd_coulomb=qd_des)
+
+
+class ExactSDRE(Law):
+    name = "exact"
+
+    def gain(self, x):
+        A, B, _ = sdc(self.robot, x)
+        return exact_sdre_gain(A, B, self.Q, self.R)
+
+
+class PSALaw(Law):
+    def __init__(self, robot, Q=None, R=None, order: int = 1, expansion=None):
+        super().__init__(robot, Q, R)
+        if not 0 <= int(order) <= 8:
+            raise ValueError(f"PSA order must be 0..8, got {order}")
+        self.order = int(order)
+        self.x0 = np.asarray(expansion, float)
+        if self.x0.shape != (self.nx,):
+            raise ValueError(f"expansion point must have {self.nx} entries, got {self.x0.shape}")
+        self.A0, self.B0, _ = sdc(robot, self.x0)
+        self.psa = PSA(self.A0, self.B0, self.Q, self.R)
+        self.name = f"psa{self.order}"
+
+    def deltas(self, x):
+        A, B, _ = sdc(self.robot, x)
+        return A - self.A0, B - self.B0
+
+    def gain(self, x):
+        dA, dB = self.deltas(x)
+        return self.psa.gain(dA, dB, self.order)
+
+
+class ClosedFormLaw(Law):
+    name = "closed"
+
+    def __init__(self, robot, Q=None, R=None):
+        super().__init__(robot, Q, R)
+        n = self.n
+        qd, rd = np.diag(self.Q), np.diag(self.R)
+        ok = (robot.flexible is None and np.allclose(self.Q, np.diag(qd)) and np.allclose(self.R, np.diag(rd))
+              and np.allclose(qd[:n], qd[0]) and np.allclose(qd[n:], 0) and np.allclose(rd, rd[0])
+              and np.allclose(robot.bv, robot.bv[0]))
+        if not ok:
+            raise ValueError("the closed-form law needs rigid joints, Q = diag(q I, 0), R = r I and "
+                             "equal viscous friction on every joint")
+        self.a = float(np.sqrt(qd[0] / rd[0]))
+        self.bv = float(robot.bv[0])
+
+    def gain(self, x):
+        n = self.n
+        q = np.asarray(x, float)[:n]
+        S = sqrtm(self.bv ** 2 * np.eye(n) + 2 * self.a * self.robot.M(q)).real
+        return np.hstack([self.a * np.eye(n), S - self.bv * np.eye(n)])
+
+
+def expansion_state(robot, where: str = "middle", traj="line_traj", arm: int = 0) -> np.ndarray:
+    """A state on a trajectory to expand around: 'start', 'middle', 'end' or a time 't=1.2'."""
+    from .ik import joint_samples
+    from .trajectory import load_trajectory
+    tr = load_trajectory(traj)
+    t = {"start": 0.0, "middle": tr.duration / 2, "end": tr.duration}.get(where)
+    if t is None:
+        if not where.startswith("t="):
+            raise ValueError(f"expansion {where!r}: use start, middle, end or t=SECONDS")
+        t = float(where[2:])
+    q, qd, _ = joint_samples(robot, tr, [t], base=robot.arms[arm].base)
+    return np.concatenate([q[0], qd[0]])
+
+
+def psa_law(robot, Q=None, R=None, order: int = 1, expansion="middle", traj="line_traj") -> PSALaw:
+    """PSA law of `order`; expansion is a state vector or a place on `traj` (see expansion_state)."""
+    x0 = expansion_state(robot, expansion, traj) if isinstance(expansion, str) else expansion
+    return PSALaw(robot, Q, R, order, x0)
+
+
+def make_law(robot, name: str, Q=None, R=None, expansion="middle", traj="line_traj") -> Law:
+    """'exact', 'closed', or 'psaN' (N = order)."""
+    if name == "exact":
+        return ExactSDRE(robot, Q, R)
+    if name == "closed":
+        return ClosedFormLaw(robot, Q, R)
+    if name.startswith("psa") and name[3:].isdigit():
+        return psa_law(robot, Q, R, int(name[3:]), expansion, traj)
+    raise ValueError(f"unknown law {name!r} (exact, closed, psa0..psa8)")

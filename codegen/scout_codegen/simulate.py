@@ -1,0 +1,147 @@
+"""Ideal-torque closed loop of one arm: the law at a fixed period, the plant by RK4 (integrate.py).
+
+Actuators are ideal torque sources limited by the DC-motor line of scout.md; a commanded torque
+outside [u_min(qd), u_max(qd)] is clipped by the plant and the run is flagged (the DLCC
+criterion: no input touches its bound). The payload is a point mass at the end effector, known
+to the law (it is part of the model the law is built on, as in the study's u_add).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .ik import joint_samples
+from .integrate import rk4_step
+from .laws import make_law
+from .model import load_robot
+from .trajectory import load_trajectory
+
+
+@dataclass
+class ArmRun:
+    robot: str
+    traj: str
+    law: str
+    payload: float
+    dt: float
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_des: np.ndarray
+    u: np.ndarray            # commanded (before clipping)
+    u_lo: np.ndarray
+    u_hi: np.ndarray
+    ee: np.ndarray
+    ee_des: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ee_error(self) -> np.ndarray:
+        return np.linalg.norm(self.ee - self.ee_des, axis=1)
+
+    @property
+    def peak_error(self) -> float:
+        return float(self.ee_error.max())
+
+    @property
+    def peak_input_norm(self) -> float:
+        return float(np.linalg.norm(self.u, axis=1).max())
+
+    @property
+    def margin(self) -> np.ndarray:
+        """Distance of each command to its nearer bound (N m); negative = outside."""
+        return np.minimum(self.u_hi - self.u, self.u - self.u_lo)
+
+    @property
+    def min_margin(self) -> tuple[float, float, int]:
+        m = self.margin
+        k, j = np.unravel_index(np.argmin(m), m.shape)
+        return float(m[k, j]), float(self.t[k]), int(j)
+
+    @property
+    def within_bounds(self) -> bool:
+        return self.min_margin[0] >= 0.0
+
+
+def simulate_arm(robot, traj="line_traj", law="psa1", payload: float = 0.0, dt: float = 1e-3,
+                 arm: int = 0, expansion="middle", duration: float | None = None,
+                 initial_error=None) -> ArmRun:
+    r = load_robot(robot, payload) if isinstance(robot, str) else robot.with_payload(payload)
+    tr = load_trajectory(traj) if isinstance(traj, str) else traj
+    L = make_law(r, law, expansion=expansion, traj=tr.path) if isinstance(law, str) else law
+    T = tr.duration if duration is None else duration
+    steps = int(round(T / dt))
+    ts = np.arange(steps + 1) * dt
+    base = r.arms[arm].base
+    qs, qds, _ = joint_samples(r, tr, np.minimum(ts, tr.duration), base=base)
+    n = r.n
+    x = np.concatenate([qs[0], qds[0]])
+    if initial_error is not None:
+        x = x + np.asarray(initial_error, float)
+    X = np.zeros((steps + 1, 2 * n))
+    U, LO, HI = (np.zeros((steps + 1, n)) for _ in range(3))
+    for k in range(steps + 1):
+        X[k] = x
+        xdes = np.concatenate([qs[k], qds[k]])
+        u = L.control(x, xdes)
+        lo, hi = r.torque_bounds(x[n:])
+        U[k], LO[k], HI[k] = u, lo, hi
+        if k == steps:
+            break
+        ua = np.clip(u, lo, hi)
+
+        def f(t, s, ua=ua):
+            return np.concatenate([s[n:], r.forward_dynamics(s[:n], s[n:], ua)])
+
+        x = rk4_step(f, ts[k], x, dt)
+        if not np.all(np.isfinite(x)):
+            raise FloatingPointError(f"simulation diverged at t = {ts[k]:.3f} s")
+    ee = np.array([r.ee_position(q) for q in X[:, :n]])
+    ee_des = np.array([r.ee_position(q) for q in qs])
+    return ArmRun(robot=r.name, traj=tr.name, law=L.name, payload=payload, dt=dt, t=ts,
+                  q=X[:, :n], qd=X[:, n:], q_des=qs, u=U, u_lo=LO, u_hi=HI, ee=ee, ee_des=ee_des)
+
+
+def summary_lines(res: ArmRun) -> list[str]:
+    m, tm, jm = res.min_margin
+    return [f"{res.robot} on {res.traj}, law {res.law}, payload {res.payload:.4g} kg, "
+            f"step {res.dt * 1e3:.3g} ms (ideal torque actuators)",
+            f"  peak end-effector error: {res.peak_error * 1e3:.3f} mm "
+            f"(final {res.ee_error[-1] * 1e3:.3f} mm)",
+            f"  peak input norm:         {res.peak_input_norm:.4f} N m",
+            f"  smallest bound margin:   {m:.4f} N m at t = {tm:.3f} s, joint {jm + 1}"
+            + ("" if m >= 0 else "  (OUTSIDE the actuator bound: command clipped)")]
+
+
+def print_summary(res: ArmRun) -> None:
+    print("\n".join(summary_lines(res)))
+
+
+def plot_run(res: ArmRun, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    for j in range(res.q.shape[1]):
+        ax[0, 0].plot(res.t, res.q_des[:, j], "--", color=f"C{j}", label=f"q{j + 1} desired")
+        ax[0, 0].plot(res.t, res.q[:, j], color=f"C{j}", label=f"q{j + 1}")
+        ax[1, 0].plot(res.t, res.u[:, j], color=f"C{j}", label=f"u{j + 1}")
+        ax[1, 0].plot(res.t, res.u_hi[:, j], ":", color=f"C{j}")
+        ax[1, 0].plot(res.t, res.u_lo[:, j], ":", color=f"C{j}")
+    ax[0, 0].set(xlabel="t (s)", ylabel="joint angle (rad)", title="joints")
+    ax[0, 0].legend(fontsize=7, ncol=2)
+    ax[0, 1].plot(res.t, res.ee_error * 1e3)
+    ax[0, 1].set(xlabel="t (s)", ylabel="mm", title="end-effector error")
+    ax[1, 0].set(xlabel="t (s)", ylabel="N m", title="torques (dotted: actuator bounds)")
+    ax[1, 0].legend(fontsize=7)
+    ax[1, 1].plot(res.ee_des[:, 0], res.ee_des[:, 2], "--", label="desired")
+    ax[1, 1].plot(res.ee[:, 0], res.ee[:, 2], label="actual")
+    ax[1, 1].set(xlabel="X (m)", ylabel="Z (m)", title="end-effector path (arm base frame)")
+    ax[1, 1].legend()
+    fig.suptitle(f"{res.robot} {res.traj}: law {res.law}, payload {res.payload} kg")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,1 @@
+"""scout_host: the host toolchain (`scout-host`)."""

@@ -1,0 +1,100 @@
+"""Emitted C and Python laws against the numeric law (scipy Lyapunov recursion / sqrtm), and
+the emission's determinism and AVR build."""
+import ctypes
+import importlib.util
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from scout_codegen.emit import build_program, description_digest, emit_c, emit_python
+from scout_codegen.laws import make_law
+from scout_codegen.model import load_robot
+from scout_codegen.program import op_counts
+
+LAWS = ["psa0", "psa1", "psa2", "closed"]
+
+
+@pytest.fixture(scope="module")
+def scout():
+    return load_robot("scout3")
+
+
+@pytest.fixture(scope="module")
+def emitted(scout, tmp_path_factory):
+    out = {}
+    for name in LAWS:
+        lp = build_program(scout, name)
+        d = tmp_path_factory.mktemp(name)
+        h, c = emit_c(lp, "0" * 64)
+        (d / "scout_law.h").write_text(h)
+        (d / "scout_law.c").write_text(c)
+        (d / "law.py").write_text(emit_python(lp, "0" * 64))
+        out[name] = (lp, d)
+    return out
+
+
+def random_states(k, seed=0):
+    """States around the workspace of line_traj, with velocities and tracking errors."""
+    rng = np.random.default_rng(seed)
+    q = np.array([-0.8, -2.3, 1.8]) + rng.uniform(-0.5, 0.5, (k, 3))
+    x = np.hstack([q, rng.uniform(-1.5, 1.5, (k, 3))])
+    xd = x + np.hstack([rng.uniform(-0.1, 0.1, (k, 3)), rng.uniform(-0.5, 0.5, (k, 3))])
+    return x, xd
+
+
+@pytest.mark.parametrize("name", LAWS)
+def test_c_matches_numeric_law(scout, emitted, name):
+    lp, d = emitted[name]
+    so = d / "law.so"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-shared", "-fPIC",
+                    "-o", str(so), str(d / "scout_law.c"), "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    law = make_law(scout, name)
+    X, XD = random_states(1000)
+    F6, F3 = ctypes.c_float * 6, ctypes.c_float * 3
+    worst = 0.0
+    for x, xd in zip(X, XD):
+        u = F3()
+        lib.scout_law_control(F6(*x), F6(*xd), u)
+        ref = law.control(x, xd)
+        worst = max(worst, np.max(np.abs(np.array(u[:]) - ref)) / np.max(np.abs(ref)))
+    assert worst < 1e-4, f"{name}: C vs numeric law max relative difference {worst:.2e}"
+
+
+@pytest.mark.parametrize("name", LAWS)
+def test_python_emission_matches_numeric_law(scout, emitted, name):
+    lp, d = emitted[name]
+    spec = importlib.util.spec_from_file_location(f"law_{name}", d / "law.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    law = make_law(scout, name)
+    X, XD = random_states(200, seed=3)
+    for x, xd in zip(X, XD):
+        assert np.allclose(mod.control(list(x), list(xd)), law.control(x, xd), rtol=1e-9, atol=1e-11)
+        assert np.allclose(mod.gain(list(x)), law.gain(x), rtol=1e-9, atol=1e-11)
+
+
+def test_emission_is_deterministic(scout):
+    a = emit_c(build_program(scout, "psa1"), description_digest(scout, "psa1", {}))
+    b = emit_c(build_program(scout, "psa1"), description_digest(scout, "psa1", {}))
+    assert a == b
+
+
+def test_op_count_of_a_known_expression():
+    import sympy as sp
+    x, y, z = sp.symbols("x y z")
+    c = op_counts([x * y + z, sp.sin(x) / y, x ** 3])
+    assert (c["mul"], c["add"], c["div"], c["sin"]) == (3, 1, 1, 1)
+
+
+@pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc missing")
+def test_avr_build_of_emitted_law(emitted, tmp_path):
+    lp, d = emitted["psa1"]
+    obj = tmp_path / "law.o"
+    subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-Os", "-std=c99", "-Wall", "-Wextra", "-Werror",
+                    "-c", "-o", str(obj), str(d / "scout_law.c")], check=True)
+    out = subprocess.run(["avr-size", str(obj)], capture_output=True, text=True, check=True).stdout
+    text = int(out.splitlines()[1].split()[0])
+    assert 0 < text < 64 * 1024      # fits the ATmega2560's flash with room for the firmware
