@@ -40,8 +40,12 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
-bench: setup
-	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts=""
+# Slow measurements; each writes its results under build/bench/.
+BENCH_TARGETS ?=
+bench: setup $(BENCH_TARGETS)
+	$(PY) -m scout_codegen.bench
+	$(PY) -m scout_codegen.cli accuracy --robot scout3 --traj line_traj --out $(BUILD)/bench
+	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 
 clean:
 	rm -rf $(BUILD)

@@ -90,7 +90,7 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("accuracy", help="gain and control error of every law against the exact SDRE")
     common(p, law=False)
-    p.add_argument("--laws", default="psa0,psa1,psa2,psa3,psa4,closed")
+    p.add_argument("--laws", default="psa0,psa1,psa2,psa3,psa4,psa1x2,psa1x4,psa2x4,closed")
     p.add_argument("--out", default="build/reports")
     p.add_argument("--samples", type=int, default=61, help="trajectory states (each also perturbed)")
     p.add_argument("--seed", type=int, default=1)

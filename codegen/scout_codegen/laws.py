@@ -73,6 +73,42 @@ class PSALaw(Law):
         return self.psa.gain(dA, dB, self.order)
 
 
+class MultiPSALaw(Law):
+    """One PSA law per region: the nearest of K expansion points, measured in the joint angles
+    the SDC matrices depend on (for Scout q2, q3: M and Cbar do not depend on q1)."""
+
+    def __init__(self, robot, Q=None, R=None, order: int = 1, points=()):
+        super().__init__(robot, Q, R)
+        self.laws = [PSALaw(robot, Q, R, order, p) for p in points]
+        if not self.laws:
+            raise ValueError("MultiPSALaw needs at least one expansion point")
+        s = robot.symbolic
+        used = (s.M.free_symbols | s.Cbar.free_symbols) & set(s.q)
+        self.select = [i for i, qi in enumerate(s.q) if qi in used]
+        self.P = np.array([law.x0[self.select] for law in self.laws])
+        self.order = order
+        self.name = f"psa{order}x{len(self.laws)}"
+
+    def region(self, x) -> int:
+        d = self.P - np.asarray(x, float)[self.select]
+        return int(np.argmin((d * d).sum(axis=1)))
+
+    def gain(self, x):
+        return self.laws[self.region(x)].gain(x)
+
+
+def multi_expansion_points(robot, K: int, traj="line_traj", arm: int = 0) -> list[np.ndarray]:
+    """K expansion points at rest (qd = 0) at the centres of K equal time slices of `traj`."""
+    from .trajectory import load_trajectory
+    dur = load_trajectory(traj).duration
+    pts = []
+    for k in range(K):
+        x = expansion_state(robot, f"t={(k + 0.5) * dur / K}", traj, arm)
+        x[robot.n:] = 0.0
+        pts.append(x)
+    return pts
+
+
 class ClosedFormLaw(Law):
     name = "closed"
 
@@ -117,11 +153,15 @@ def psa_law(robot, Q=None, R=None, order: int = 1, expansion="middle", traj="lin
 
 
 def make_law(robot, name: str, Q=None, R=None, expansion="middle", traj="line_traj") -> Law:
-    """'exact', 'closed', or 'psaN' (N = order)."""
+    """'exact', 'closed', 'psaN' (order N at `expansion`) or 'psaNxK' (order N, K points)."""
     if name == "exact":
         return ExactSDRE(robot, Q, R)
     if name == "closed":
         return ClosedFormLaw(robot, Q, R)
     if name.startswith("psa") and name[3:].isdigit():
         return psa_law(robot, Q, R, int(name[3:]), expansion, traj)
-    raise ValueError(f"unknown law {name!r} (exact, closed, psa0..psa8)")
+    if name.startswith("psa") and "x" in name:
+        order, K = name[3:].split("x", 1)
+        if order.isdigit() and K.isdigit() and int(K) >= 1:
+            return MultiPSALaw(robot, Q, R, int(order), multi_expansion_points(robot, int(K), traj))
+    raise ValueError(f"unknown law {name!r} (exact, closed, psa0..psa8, psaNxK)")

@@ -15,8 +15,6 @@ straight-line code for the MCU.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
-
 from .riccati import riccati
 
 
@@ -32,10 +30,16 @@ class PSA:
         self.Acl = self.A0 - self.S0 @ self.K0
         if np.max(np.linalg.eigvals(self.Acl).real) >= 0:
             raise ValueError("the closed loop at the expansion point is not Hurwitz")
+        # The Lyapunov operator X -> Acl^T X + X Acl is constant: invert it once (row-major vec:
+        # vec(Acl^T X) = (Acl^T kron I) vec X, vec(X Acl) = (I kron Acl^T) vec X).
+        n = self.Acl.shape[0]
+        L = np.kron(self.Acl.T, np.eye(n)) + np.kron(np.eye(n), self.Acl.T)
+        self.Linv = np.linalg.inv(L)
 
     def lyap(self, Qk):
-        """Kk with Acl^T Kk + Kk Acl = -Qk."""
-        X = solve_continuous_lyapunov(self.Acl.T, -Qk)
+        """Kk with Acl^T Kk + Kk Acl = -Qk, by the precomputed inverse operator."""
+        n = self.Acl.shape[0]
+        X = (self.Linv @ (-np.asarray(Qk, float)).ravel()).reshape(n, n)
         return (X + X.T) / 2
 
     def terms(self, dA, dB, order: int) -> list[np.ndarray]:

@@ -1,0 +1,44 @@
+"""`scout-host`: the command users run. Each subcommand lives in its own module and registers
+itself here (COMMANDS), so the CLI stays a table of contents."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# module -> it defines register(subparsers) adding its subcommand(s) with set_defaults(fn=...)
+COMMANDS = [
+    "scout_host.studies.cli",
+]
+
+
+class UserError(Exception):
+    """A problem the user can fix (bad input, missing port...): printed without a traceback."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="scout-host", description="Scout host toolchain: plan, run, "
+                                 "record, plot and study the two-arm SDRE robot.")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+    for mod in COMMANDS:
+        importlib.import_module(mod).register(sub)
+    return ap
+
+
+def main(argv=None) -> int:
+    from scout_codegen.ik import IKError
+    from scout_codegen.robot import RobotDescriptionError
+    from scout_codegen.trajectory import TrajectoryError
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except (UserError, RobotDescriptionError, TrajectoryError, IKError) as e:
+        print(f"scout-host: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("scout-host: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
