@@ -21,7 +21,8 @@ from sympy.codegen.ast import float32, real
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from .laws import ClosedFormLaw, MultiPSALaw, PSALaw, make_law
+from . import emit_table
+from .laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
 from .program import Program, op_counts
 
 
@@ -41,6 +42,7 @@ class LawProgram:
     regions: list            # multi-point laws: [(Program, G)] per expansion point, else []
     select: list             # state indices that choose the region (nearest point)
     points: list             # the region centres in those coordinates
+    table: object            # grid laws: the GridPSALaw whose tables the gain reads, else None
     nj: int
     nx: int
     name: str
@@ -204,6 +206,9 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
         Minv = _inverse_sym(prog, M)
         G = _psa_gain(prog, law, Minv, C)
         meta.update(order=law.order, expansion=[float(v) for v in law.x0])
+    elif isinstance(law, GridPSALaw):
+        G = sp.Matrix(n, nx, lambda j, i: sp.Symbol(f"G[{j}][{i}]", real=True))
+        meta.update(order=1, grid=list(law.shape), spacing_rad=law.h)
     elif isinstance(law, ClosedFormLaw):
         G = _closed_gain(prog, law, M)
     else:
@@ -212,13 +217,14 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
     # evaluate the gain once in a shared helper.
     Gs = sp.Matrix(n, nx, lambda j, i: sp.Symbol(f"G[{j}][{i}]", real=True))
     gs = [sp.Symbol(f"gq[{j}]", real=True) for j in range(n)]
+    table = law if isinstance(law, GridPSALaw) else None
     needed = list(g) + ([e for rp, Gk in regions for _, e in rp.assign] + [e for _, Gk in regions for e in Gk]
-                        if regions else list(G))
+                        if regions else ([] if table else list(G)))
     prog.prune(needed)
     fric = _coulomb(robot, xd[n:])
     u = [-sum(Gs[j, i] * (xs[i] - xd[i]) for i in range(nx)) + gs[j] + fric[j] for j in range(n)]
     return LawProgram(program=prog, gain=G, g=list(g), u=u, regions=regions, select=select,
-                      points=points, nj=n, nx=nx, name=law_name, meta=meta)
+                      points=points, table=table, nj=n, nx=nx, name=law_name, meta=meta)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -332,8 +338,11 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
 #endif
 """
     assign = "\n".join(f"    const float {s} = {p.doprint(e)};" for s, e in lp.program.assign)
+    preamble = emit_table.c_preamble(lp.table) if lp.table else ""
     if lp.regions:
         gain_lines = _c_regions(lp, p)
+    elif lp.table:
+        gain_lines = emit_table.c_gain_lines(lp.table)
     else:
         gain_lines = "\n".join(f"    G[{j}][{i}] = {p.doprint(lp.gain[j, i])};"
                                for j in range(nj) for i in range(nx))
@@ -344,7 +353,7 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
  */
 #include "scout_law.h"
 #include <math.h>   /* sinf, cosf, sqrtf, expf */
-
+{preamble}
 /* The gain and the arm's gravity torques at state x: the one program both entry points run. */
 static void scout_law_eval(const float x[SCOUT_LAW_NX], float G[SCOUT_LAW_NJ][SCOUT_LAW_NX],
                            float gq[SCOUT_LAW_NJ])
@@ -380,6 +389,9 @@ def emit_python(lp: LawProgram, digest: str) -> str:
     if lp.regions:
         assign += "\n" + _py_regions(lp, p)
         G = "G"
+    elif lp.table:
+        assign += "\n" + emit_table.py_gain_lines(lp.table)
+        G = "G"
     else:
         G = "[" + ", ".join("[" + ", ".join(p.doprint(lp.gain[j, i]) for i in range(nx)) + "]"
                             for j in range(nj)) + "]"
@@ -389,7 +401,7 @@ def emit_python(lp: LawProgram, digest: str) -> str:
 import math
 
 NJ, NX, NAME = {nj}, {nx}, {lp.name!r}
-
+{emit_table.py_preamble(lp.table) if lp.table else ""}
 
 def evaluate(x):
     """(G, gq): the gain and the arm's gravity torques at state x."""

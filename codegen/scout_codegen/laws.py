@@ -97,6 +97,74 @@ class MultiPSALaw(Law):
         return self.laws[self.region(x)].gain(x)
 
 
+class GridPSALaw(Law):
+    """PSA of order 1 at every node of a grid over the joint angles the SDC matrices depend on,
+    with the SDC matrices expanded in powers of the state around the node (Wernli & Cook's
+    series in x): dA = sum_m z_m dA/dz_m, z = (joint angles - node, velocities). At order 1
+    the gain is then G0_node + sum_m z_m D_node,m with constant tables: no trig, no inverse,
+    no Riccati or Lyapunov solve on line. D_m = R^-1 [B0^T K1_m + dB_m^T K0], K1_m from the
+    Lyapunov equation of the node's closed loop (psa.py).
+    The node is the nearest one; coordinates outside the grid clamp to its edge.
+    """
+
+    def __init__(self, robot, Q=None, R=None, spacing: float = 0.2):
+        super().__init__(robot, Q, R)
+        if robot.flexible is not None:
+            raise ValueError("the grid PSA law is written for rigid joints")
+        s = robot.symbolic
+        used = (s.M.free_symbols | s.Cbar.free_symbols) & set(s.q)
+        self.select = [i for i, qi in enumerate(s.q) if qi in used]
+        self.h = float(spacing)
+        lo = np.array([robot.joints[i].limits[0] for i in self.select])
+        hi = np.array([robot.joints[i].limits[1] for i in self.select])
+        self.lo = lo
+        self.shape = tuple(int(np.ceil((b - a) / self.h - 1e-9)) + 1 for a, b in zip(lo, hi))
+        # z: offsets of the selecting angles from the node, then every velocity
+        self.zidx = self.select + list(range(self.n, 2 * self.n))
+        self.name = f"psa1g{int(round(self.h * 100))}"
+        self._nodes = {}
+
+    def node_index(self, x) -> tuple[int, ...]:
+        x = np.asarray(x, float)
+        k = np.floor((x[self.select] - self.lo) / self.h + 0.5).astype(int)   # as the C unit rounds
+        return tuple(int(min(max(v, 0), m - 1)) for v, m in zip(k, self.shape))
+
+    def node_state(self, idx) -> np.ndarray:
+        x0 = np.zeros(self.nx)
+        x0[self.select] = self.lo + self.h * np.asarray(idx)
+        return x0
+
+    def node(self, idx):
+        """(G0, D) at a node: D[m] is the gain's coefficient of z_m."""
+        if idx not in self._nodes:
+            x0 = self.node_state(idx)
+            A0, B0, _ = sdc(self.robot, x0)
+            p = PSA(A0, B0, self.Q, self.R)
+            G0 = p.gain(np.zeros_like(A0), np.zeros_like(B0), 0)
+            D = []
+            for m in self.zidx:
+                eps = 1e-6       # central difference of the smooth SDC matrices: error ~1e-10
+                xp, xm = x0.copy(), x0.copy()
+                xp[m] += eps
+                xm[m] -= eps
+                Ap, Bp, _ = sdc(self.robot, xp)
+                Am, Bm, _ = sdc(self.robot, xm)
+                dA, dB = (Ap - Am) / (2 * eps), (Bp - Bm) / (2 * eps)
+                D.append(p.gain(dA, dB, 1) - G0)
+            self._nodes[idx] = (G0, np.array(D))
+        return self._nodes[idx]
+
+    def all_nodes(self):
+        return [(idx, *self.node(idx)) for idx in np.ndindex(*self.shape)]
+
+    def gain(self, x):
+        x = np.asarray(x, float)
+        idx = self.node_index(x)
+        G0, D = self.node(idx)
+        z = x[self.zidx] - self.node_state(idx)[self.zidx]
+        return G0 + np.tensordot(z, D, axes=1)
+
+
 def multi_expansion_points(robot, K: int, traj="line_traj", arm: int = 0) -> list[np.ndarray]:
     """K expansion points at rest (qd = 0) at the centres of K equal time slices of `traj`."""
     from .trajectory import load_trajectory
@@ -153,13 +221,16 @@ def psa_law(robot, Q=None, R=None, order: int = 1, expansion="middle", traj="lin
 
 
 def make_law(robot, name: str, Q=None, R=None, expansion="middle", traj="line_traj") -> Law:
-    """'exact', 'closed', 'psaN' (order N at `expansion`) or 'psaNxK' (order N, K points)."""
+    """'exact', 'closed', 'psaN' (order N at `expansion`), 'psaNxK' (order N, K points) or
+    'psa1gH' (order 1 on a grid of spacing H/100 rad, state-expanded SDC)."""
     if name == "exact":
         return ExactSDRE(robot, Q, R)
     if name == "closed":
         return ClosedFormLaw(robot, Q, R)
     if name.startswith("psa") and name[3:].isdigit():
         return psa_law(robot, Q, R, int(name[3:]), expansion, traj)
+    if name.startswith("psa1g") and name[5:].isdigit() and int(name[5:]) > 0:
+        return GridPSALaw(robot, Q, R, spacing=int(name[5:]) / 100)
     if name.startswith("psa") and "x" in name:
         order, K = name[3:].split("x", 1)
         if order.isdigit() and K.isdigit() and int(K) >= 1:

@@ -3,6 +3,12 @@
 A trajectory file gives, per task axis, either `position` expressions or `velocity`
 expressions plus `start` (integrated exactly). Optional `angular_velocity` or `angle` gives
 the orientation of a planar end effector (psi, rotation about the plane's normal).
+
+User trajectories can also be points with times: a TOML file with `points = [[t, x, y, z],
+...]` or a CSV file of rows `t,x,y,z` (an optional header row names the columns). The points
+are joined by a clamped cubic spline (zero velocity at both ends, rest to rest), built with
+exact rationals, so position, velocity and acceleration are exact piecewise polynomials in t;
+before t = 0 and after the last point the trajectory rests at its end points.
 """
 from __future__ import annotations
 
@@ -29,6 +35,7 @@ class Trajectory:
     robot: str
     pos_expr: tuple      # sympy expressions in t: task position (and angle, if any)
     path: str
+    knots: tuple = ()    # points trajectories: the times of the given points (s)
 
     @property
     def dim(self) -> int:
@@ -77,6 +84,8 @@ def _parse(path: str, where: str, s):
 
 def load_trajectory(name_or_path) -> Trajectory:
     p = Path(name_or_path)
+    if p.suffix == ".csv":
+        return _load_csv(p)
     if not (p.suffix == ".toml" or p.exists()):
         cand = TRAJ_DIR / f"{name_or_path}.toml"
         if not cand.exists():
@@ -92,6 +101,8 @@ def load_trajectory(name_or_path) -> Trajectory:
         raise TrajectoryError(f"{path}: not valid TOML: {e}") from None
     allowed = {"name", "description", "robot", "duration", "start", "velocity", "position",
                "angle", "angular_velocity", "start_angle"}
+    if "points" in data:
+        return _points_from_toml(path, p, data)
     for k in data:
         if k not in allowed:
             raise TrajectoryError(f"{path}: {k}: unknown field (allowed: {', '.join(sorted(allowed))})")
@@ -119,6 +130,137 @@ def load_trajectory(name_or_path) -> Trajectory:
     return Trajectory(name=str(data.get("name", p.stem)), description=str(data.get("description", "")),
                       duration=float(dur), robot=str(data.get("robot", "")),
                       pos_expr=tuple(sp.expand(e) for e in pos), path=path)
+
+
+# ---------------------------------------------------------------------------------------------
+# Points with times -> clamped cubic spline (exact rationals).
+
+def _rational(path: str, where: str, v) -> sp.Rational:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TrajectoryError(f"{path}: {where}: expected a number, got {v!r}")
+    f = float(v)
+    if f != f or f in (float("inf"), float("-inf")):
+        raise TrajectoryError(f"{path}: {where}: must be finite, got {v!r}")
+    return sp.Rational(repr(f)) if isinstance(v, float) else sp.Integer(v)
+
+
+def _check_times(path: str, rows: list, where) -> None:
+    """rows[i][0] are the times: the first 0, then strictly increasing."""
+    if rows[0][0] != 0:
+        raise TrajectoryError(f"{path}: {where(0)}: the first point's time must be 0 s, "
+                              f"got {float(rows[0][0])} s")
+    for i in range(1, len(rows)):
+        if not rows[i][0] > rows[i - 1][0]:
+            raise TrajectoryError(f"{path}: {where(i)}: time {float(rows[i][0])} s is not after the "
+                                  f"previous point's {float(rows[i - 1][0])} s (times must increase "
+                                  "strictly)")
+
+
+def clamped_spline(ts, ys) -> sp.Expr:
+    """Clamped cubic spline through (ts[i], ys[i]) with zero slope at both ends, as a sympy
+    Piecewise in t (exact for rational inputs); constant before ts[0] and after ts[-1]."""
+    n = len(ts) - 1
+    h = [ts[i + 1] - ts[i] for i in range(n)]
+    m = [sp.Integer(0)] * (n + 1)                    # slopes at the knots, m_0 = m_n = 0
+    if n >= 2:                                       # Thomas algorithm on the interior slopes
+        a = [1 / h[i - 1] for i in range(1, n)]
+        b = [2 * (1 / h[i - 1] + 1 / h[i]) for i in range(1, n)]
+        c = [1 / h[i] for i in range(1, n)]
+        d = [3 * ((ys[i] - ys[i - 1]) / h[i - 1] ** 2 + (ys[i + 1] - ys[i]) / h[i] ** 2)
+             for i in range(1, n)]
+        for k in range(1, n - 1):
+            w = a[k] / b[k - 1]
+            b[k] -= w * c[k - 1]
+            d[k] -= w * d[k - 1]
+        x = [sp.Integer(0)] * (n - 1)
+        x[-1] = d[-1] / b[-1]
+        for k in range(n - 3, -1, -1):
+            x[k] = (d[k] - c[k] * x[k + 1]) / b[k]
+        m[1:n] = x
+    pieces = [(ys[0], _T < ts[0])]
+    for i in range(n):                               # cubic Hermite segment i
+        s = (_T - ts[i]) / h[i]
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        seg = sp.expand(h00 * ys[i] + h10 * h[i] * m[i] + h01 * ys[i + 1] + h11 * h[i] * m[i + 1])
+        pieces.append((seg, _T < ts[i + 1]))
+    pieces.append((ys[-1], True))
+    return sp.Piecewise(*pieces)
+
+
+def _points_trajectory(path: str, p: Path, rows: list, meta: dict, where) -> Trajectory:
+    if len(rows) < 2:
+        raise TrajectoryError(f"{path}: points: need at least 2 points (t, x, y, z), got {len(rows)}")
+    dim = len(rows[0]) - 1
+    if dim < 1:
+        raise TrajectoryError(f"{path}: {where(0)}: expected a time and at least one coordinate")
+    for i, r in enumerate(rows):
+        if len(r) != dim + 1:
+            raise TrajectoryError(f"{path}: {where(i)}: expected {dim + 1} numbers (t and {dim} "
+                                  f"coordinates, as in the first point), got {len(r)}")
+    _check_times(path, rows, where)
+    ts = [r[0] for r in rows]
+    pos = tuple(clamped_spline(ts, [r[1 + k] for r in rows]) for k in range(dim))
+    return Trajectory(name=str(meta.get("name", p.stem)), description=str(meta.get("description", "")),
+                      duration=float(ts[-1]), robot=str(meta.get("robot", "")), pos_expr=pos,
+                      path=path, knots=tuple(float(t) for t in ts))
+
+
+def _points_from_toml(path: str, p: Path, data: dict) -> Trajectory:
+    allowed = {"name", "description", "robot", "points"}
+    for k in data:
+        if k not in allowed:
+            raise TrajectoryError(f"{path}: {k}: not allowed with points (a points trajectory "
+                                  f"takes only {', '.join(sorted(allowed))}; its duration is the "
+                                  "last point's time)")
+    pts = data["points"]
+    if not isinstance(pts, list) or not all(isinstance(r, list) for r in pts):
+        raise TrajectoryError(f"{path}: points: expected an array of [t, x, y, z] arrays")
+    rows = [[_rational(path, f"points[{i}][{j}]", v) for j, v in enumerate(r)] for i, r in enumerate(pts)]
+    return _points_trajectory(path, p, rows, data, lambda i: f"points[{i}]")
+
+
+def _load_csv(p: Path) -> Trajectory:
+    """CSV of t,x,y,z rows (seconds, metres); '#' starts a comment; an optional header row."""
+    path = str(p)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise TrajectoryError(f"{path}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise TrajectoryError(f"{path}: not a text file") from None
+    rows, lines, header = [], [], None
+    for ln, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = [c.strip() for c in line.split(",")]
+        if not rows and header is None and not _numeric(cells[0]):
+            header = cells
+            if header[0].lower() not in ("t", "time", "t_s"):
+                raise TrajectoryError(f"{path}: line {ln}: the first column must be the time t, "
+                                      f"got header {cells[0]!r}")
+            continue
+        vals = []
+        for j, c in enumerate(cells):
+            if not _numeric(c):
+                raise TrajectoryError(f"{path}: line {ln} (point {len(rows)}): column {j + 1}: "
+                                      f"expected a number, got {c!r}")
+            vals.append(_rational(path, f"line {ln}", float(c)))
+        rows.append(vals)
+        lines.append(ln)
+    if header is not None and rows and len(header) != len(rows[0]):
+        raise TrajectoryError(f"{path}: header names {len(header)} columns but the first point has "
+                              f"{len(rows[0])}")
+    return _points_trajectory(path, p, rows, {}, lambda i: f"line {lines[i]} (point {i})"
+                              if i < len(lines) else "points")
+
+
+def _numeric(c: str) -> bool:
+    try:
+        float(c)
+    except ValueError:
+        return False
+    return True
 
 
 def list_trajectories() -> list[str]:

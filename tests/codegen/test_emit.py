@@ -13,7 +13,7 @@ from scout_codegen.laws import make_law
 from scout_codegen.model import load_robot
 from scout_codegen.program import op_counts
 
-LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4"]
+LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4", "psa1g40"]
 
 
 @pytest.fixture(scope="module")
