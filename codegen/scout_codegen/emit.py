@@ -21,7 +21,7 @@ from sympy.codegen.ast import float32, real
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from . import emit_table
+from . import emit_fixed, emit_table
 from .laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
 from .program import Program, op_counts
 
@@ -208,7 +208,7 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
         meta.update(order=law.order, expansion=[float(v) for v in law.x0])
     elif isinstance(law, GridPSALaw):
         G = sp.Matrix(n, nx, lambda j, i: sp.Symbol(f"G[{j}][{i}]", real=True))
-        meta.update(order=1, grid=list(law.shape), spacing_rad=law.h)
+        meta.update(order=1, grid=list(law.shape), spacing_rad=law.h, fixed_point=law.fixed_point)
     elif isinstance(law, ClosedFormLaw):
         G = _closed_gain(prog, law, M)
     else:
@@ -314,6 +314,53 @@ def _py_regions(lp: LawProgram, p) -> str:
     return "\n".join(L)
 
 
+def _c_fixed(lp: LawProgram, p, head: str, assign: str) -> str:
+    """The grid law with its feedback in Q15 integers (emit_fixed.py); gravity and Coulomb in float."""
+    nj = lp.nj
+    g_lines = "\n".join(f"    gq[{j}] = {p.doprint(lp.g[j])};" for j in range(nj))
+    Gs = {sp.Symbol(f"G[{j}][{i}]", real=True): 0 for j in range(nj) for i in range(lp.nx)}
+    # u = -ufb + gq + b_Coulomb: the control expressions without their -G e part
+    rest = [p.doprint(u.xreplace(Gs)) for u in lp.u]
+    out_lines = "\n".join(f"    u[{j}] = -ufb[{j}] + {rest[j]};" for j in range(nj))
+    return f"""/* Control law of one arm: Q15 fixed-point feedback from flash tables, float gravity.
+{head}
+ */
+#include "scout_law.h"
+#include <math.h>   /* cosf, sinf, expf */
+{emit_fixed.c_preamble(lp.table)}
+{emit_fixed.c_feedback(lp.table)}
+
+static void scout_law_gravity(const float x[SCOUT_LAW_NX], float gq[SCOUT_LAW_NJ])
+{{
+{assign}
+{g_lines}
+}}
+
+void scout_law_gain(const float x[SCOUT_LAW_NX], float G[SCOUT_LAW_NJ][SCOUT_LAW_NX])
+{{
+    /* column i of G: the feedback of a unit error in e_i, taken at the encoding's full scale */
+    for (int i = 0; i < SCOUT_LAW_NX; i++) {{
+        float e[SCOUT_LAW_NX] = {{0}};
+        float ufb[SCOUT_LAW_NJ];
+        const float full = 32767.0F / scout_law_inv_rho[i];
+        e[i] = full;
+        scout_law_feedback(x, e, ufb);
+        for (int j = 0; j < SCOUT_LAW_NJ; j++) G[j][i] = ufb[j] / full;
+    }}
+}}
+
+void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_NX],
+                       float u[SCOUT_LAW_NJ])
+{{
+    float e[SCOUT_LAW_NX], ufb[SCOUT_LAW_NJ], gq[SCOUT_LAW_NJ];
+    for (int i = 0; i < SCOUT_LAW_NX; i++) e[i] = x[i] - xdes[i];
+    scout_law_feedback(x, e, ufb);
+    scout_law_gravity(x, gq);
+{out_lines}
+}}
+"""
+
+
 def emit_c(lp: LawProgram, digest: str) -> tuple[str, str]:
     """(scout_law.h, scout_law.c) text."""
     p = _CPrinter()
@@ -338,6 +385,8 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
 #endif
 """
     assign = "\n".join(f"    const float {s} = {p.doprint(e)};" for s, e in lp.program.assign)
+    if lp.table is not None and lp.table.fixed_point:
+        return h, _c_fixed(lp, p, head, assign)
     preamble = emit_table.c_preamble(lp.table) if lp.table else ""
     if lp.regions:
         gain_lines = _c_regions(lp, p)
@@ -386,6 +435,38 @@ def emit_python(lp: LawProgram, digest: str) -> str:
     nj, nx = lp.nj, lp.nx
     head = header_comment(lp, digest).replace(" * ", "# ")
     assign = "\n".join(f"    {s} = {p.doprint(e)}" for s, e in lp.program.assign)
+    if lp.table is not None and lp.table.fixed_point:
+        Gs = {sp.Symbol(f"G[{j}][{i}]", real=True): 0 for j in range(nj) for i in range(nx)}
+        rest = [p.doprint(u.xreplace(Gs)) for u in lp.u]
+        return f'''"""Control law of one arm: the fixed-point program of scout_law.c, mirrored in Python."""
+{head}
+import math
+
+NJ, NX, NAME = {nj}, {nx}, {lp.name!r}
+{emit_fixed.py_mirror(lp.table)}
+
+def gravity(x):
+{assign}
+    return {"[" + ", ".join(p.doprint(v) for v in lp.g) + "]"}
+
+
+def gain(x):
+    G = [[0.0] * NX for _ in range(NJ)]
+    for i in range(NX):
+        full = 32767.0 / INV_RHO[i]
+        e = [0.0] * NX
+        e[i] = full
+        ufb = feedback(x, e)
+        for j in range(NJ):
+            G[j][i] = ufb[j] / full
+    return G
+
+
+def control(x, xdes):
+    ufb = feedback(x, [a - b for a, b in zip(x, xdes)])
+    gq = gravity(x)
+    return [{", ".join(f"-ufb[{j}] + {rest[j]}" for j in range(nj))}]
+'''
     if lp.regions:
         assign += "\n" + _py_regions(lp, p)
         G = "G"

@@ -122,6 +122,7 @@ class GridPSALaw(Law):
         # z: offsets of the selecting angles from the node, then every velocity
         self.zidx = self.select + list(range(self.n, 2 * self.n))
         self.name = f"psa1g{int(round(self.h * 100))}"
+        self.fixed_point = False     # emission choice only: the numeric law is the same
         self._nodes = {}
 
     def node_index(self, x) -> tuple[int, ...]:
@@ -222,15 +223,22 @@ def psa_law(robot, Q=None, R=None, order: int = 1, expansion="middle", traj="lin
 
 def make_law(robot, name: str, Q=None, R=None, expansion="middle", traj="line_traj") -> Law:
     """'exact', 'closed', 'psaN' (order N at `expansion`), 'psaNxK' (order N, K points) or
-    'psa1gH' (order 1 on a grid of spacing H/100 rad, state-expanded SDC)."""
+    'psa1gH' (order 1 on a grid of spacing H/100 rad, state-expanded SDC; 'psa1gHq' emits it
+    in fixed point)."""
     if name == "exact":
         return ExactSDRE(robot, Q, R)
     if name == "closed":
         return ClosedFormLaw(robot, Q, R)
     if name.startswith("psa") and name[3:].isdigit():
         return psa_law(robot, Q, R, int(name[3:]), expansion, traj)
-    if name.startswith("psa1g") and name[5:].isdigit() and int(name[5:]) > 0:
-        return GridPSALaw(robot, Q, R, spacing=int(name[5:]) / 100)
+    if name.startswith("psa1g"):
+        # psa1gH: float tables; psa1gHq: the same law, emitted in Q15 fixed point (emit_fixed.py)
+        h, fixed = (name[5:-1], True) if name.endswith("q") else (name[5:], False)
+        if h.isdigit() and int(h) > 0:
+            law = GridPSALaw(robot, Q, R, spacing=int(h) / 100)
+            law.fixed_point = fixed
+            law.name = name
+            return law
     if name.startswith("psa") and "x" in name:
         order, K = name[3:].split("x", 1)
         if order.isdigit() and K.isdigit() and int(K) >= 1:

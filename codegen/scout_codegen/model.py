@@ -138,6 +138,46 @@ class Robot:
     def ee_position(self, q) -> np.ndarray:
         return self.fk(q)[:3, 3]
 
+    # --- whole-state dynamics (rigid [q; qd], flexible [q; theta; qd; thetad]) ---------------
+    @property
+    def nx(self) -> int:
+        """State size of one arm: 2n rigid, 4n with flexible joints."""
+        return 4 * self.n if self.flexible is not None else 2 * self.n
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """h = M qdd + c + g + b(qd): the link-side torque the motion needs (no external wrench)."""
+        qdd = np.asarray(qdd, dtype=float)
+        return self.M(q) @ qdd + self.c(q, qd) + self.g(q) + self.friction(qd)
+
+    def actuator_velocity(self, x) -> np.ndarray:
+        """The velocity the DC-motor bound line sees: qd (rigid) or the rotor's thetad (flexible)."""
+        x = np.asarray(x, dtype=float)
+        n = self.n
+        return x[3 * n:] if self.flexible is not None else x[n:2 * n]
+
+    def flexible_dynamics(self, x, u, f_e=None) -> np.ndarray:
+        """xdot of x = [q; theta; qd; thetad] (study 11-19): a spring k (theta - q) drives each
+        link, M qdd + c + g + b(qd) = k (theta - q) + J^T f_e; the rotor J_m thetadd + k (theta - q) = u.
+        Friction acts on the link side only, as in the flexible SDC form (W_f2 has no rotor block)."""
+        fl = self.flexible
+        if fl is None:
+            raise ValueError(f"{self.name} has no [flexible] section: use forward_dynamics")
+        n = self.n
+        x = np.asarray(x, dtype=float)
+        q, th, qd, thd = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
+        tau_s = np.asarray(fl.stiffness) * (th - q)
+        qdd = self.forward_dynamics(q, qd, tau_s, f_e)
+        thdd = (np.asarray(u, dtype=float) - tau_s) / np.asarray(fl.rotor_inertia)
+        return np.concatenate([qd, thd, qdd, thdd])
+
+    def dynamics(self, x, u, f_e=None) -> np.ndarray:
+        """xdot of the whole arm state, rigid or flexible: the plant every simulator integrates."""
+        if self.flexible is not None:
+            return self.flexible_dynamics(x, u, f_e)
+        n = self.n
+        x = np.asarray(x, dtype=float)
+        return np.concatenate([x[n:], self.forward_dynamics(x[:n], x[n:], u, f_e)])
+
     def __repr__(self) -> str:
         return f"Robot({self.spec.name!r}, n={self.n}, payload={self.payload} kg)"
 

@@ -1,4 +1,6 @@
 """Ideal-torque closed loop of one arm: the law at a fixed period, the plant by RK4 (integrate.py).
+The loop itself is multiarm.simulate_arms (m arms, with or without a carried object); this module
+keeps the single-arm entry point, its result type and its summary and plot.
 
 Actuators are ideal torque sources limited by the DC-motor line of scout.md; a commanded torque
 outside [u_min(qd), u_max(qd)] is clipped by the plant and the run is flagged (the DLCC
@@ -12,8 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .ik import joint_samples
-from .integrate import rk4_step
 from .laws import make_law
 from .model import load_robot
 from .trajectory import load_trajectory
@@ -68,40 +68,14 @@ class ArmRun:
 def simulate_arm(robot, traj="line_traj", law="psa1", payload: float = 0.0, dt: float = 1e-3,
                  arm: int = 0, expansion="middle", duration: float | None = None,
                  initial_error=None) -> ArmRun:
+    """One arm alone: the m = 1 case of multiarm.simulate_arms (the one closed loop)."""
+    from .multiarm import simulate_arms
     r = load_robot(robot, payload) if isinstance(robot, str) else robot.with_payload(payload)
     tr = load_trajectory(traj) if isinstance(traj, str) else traj
     L = make_law(r, law, expansion=expansion, traj=tr.path) if isinstance(law, str) else law
-    T = tr.duration if duration is None else duration
-    steps = int(round(T / dt))
-    ts = np.arange(steps + 1) * dt
-    base = r.arms[arm].base
-    qs, qds, _ = joint_samples(r, tr, np.minimum(ts, tr.duration), base=base)
-    n = r.n
-    x = np.concatenate([qs[0], qds[0]])
-    if initial_error is not None:
-        x = x + np.asarray(initial_error, float)
-    X = np.zeros((steps + 1, 2 * n))
-    U, LO, HI = (np.zeros((steps + 1, n)) for _ in range(3))
-    for k in range(steps + 1):
-        X[k] = x
-        xdes = np.concatenate([qs[k], qds[k]])
-        u = L.control(x, xdes)
-        lo, hi = r.torque_bounds(x[n:])
-        U[k], LO[k], HI[k] = u, lo, hi
-        if k == steps:
-            break
-        ua = np.clip(u, lo, hi)
-
-        def f(t, s, ua=ua):
-            return np.concatenate([s[n:], r.forward_dynamics(s[:n], s[n:], ua)])
-
-        x = rk4_step(f, ts[k], x, dt)
-        if not np.all(np.isfinite(x)):
-            raise FloatingPointError(f"simulation diverged at t = {ts[k]:.3f} s")
-    ee = np.array([r.ee_position(q) for q in X[:, :n]])
-    ee_des = np.array([r.ee_position(q) for q in qs])
-    return ArmRun(robot=r.name, traj=tr.name, law=L.name, payload=payload, dt=dt, t=ts,
-                  q=X[:, :n], qd=X[:, n:], q_des=qs, u=U, u_lo=LO, u_hi=HI, ee=ee, ee_des=ee_des)
+    run = simulate_arms([r], tr, law=[L], bases=[r.arms[arm].base], dt=dt, duration=duration,
+                        initial_errors=None if initial_error is None else [initial_error])
+    return run.arms[0]
 
 
 def summary_lines(res: ArmRun) -> list[str]:

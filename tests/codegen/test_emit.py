@@ -13,7 +13,10 @@ from scout_codegen.laws import make_law
 from scout_codegen.model import load_robot
 from scout_codegen.program import op_counts
 
-LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4", "psa1g40"]
+LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4", "psa1g40", "psa1g40q"]
+# The fixed-point unit quantises its tables and activations to Q15: it is held to the float law
+# within the encoding's resolution, and its Python mirror to the C unit.
+TOL = {"psa1g40q": 2e-3}
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +63,8 @@ def test_c_matches_numeric_law(scout, emitted, name):
         lib.scout_law_control(F6(*x), F6(*xd), u)
         ref = law.control(x, xd)
         worst = max(worst, np.max(np.abs(np.array(u[:]) - ref)) / np.max(np.abs(ref)))
-    assert worst < 1e-4, f"{name}: C vs numeric law max relative difference {worst:.2e}"
+    tol = TOL.get(name, 1e-4)
+    assert worst < tol, f"{name}: C vs numeric law max relative difference {worst:.2e}"
 
 
 @pytest.mark.parametrize("name", LAWS)
@@ -71,9 +75,12 @@ def test_python_emission_matches_numeric_law(scout, emitted, name):
     spec.loader.exec_module(mod)
     law = make_law(scout, name)
     X, XD = random_states(200, seed=3)
+    rtol = TOL.get(name, 1e-9)
     for x, xd in zip(X, XD):
-        assert np.allclose(mod.control(list(x), list(xd)), law.control(x, xd), rtol=1e-9, atol=1e-11)
-        assert np.allclose(mod.gain(list(x)), law.gain(x), rtol=1e-9, atol=1e-11)
+        ref = law.control(x, xd)
+        assert np.max(np.abs(np.array(mod.control(list(x), list(xd))) - ref)) <= rtol * np.max(np.abs(ref)) + 1e-11
+        Gref = law.gain(x)
+        assert np.max(np.abs(np.array(mod.gain(list(x))) - Gref)) <= rtol * np.max(np.abs(Gref)) + 1e-11
 
 
 def test_emission_is_deterministic(scout):

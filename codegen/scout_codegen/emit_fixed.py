@@ -1,0 +1,175 @@
+"""Fixed-point C (and its Python mirror) of the grid PSA law's feedback, for the AVR's 8x8
+hardware multiplier: the gain is never formed in float.
+
+Per node the feedback is a bilinear form in z (offsets from the node, velocities) and the
+tracking error e:  u_fb,j = -sum_m sum_i zeta'_m B[j][m][i] e_i, zeta'_0 = 1, B[j][0] = G0,
+B[j][m] = D_(m-1) (laws.GridPSALaw). In integers, with fixed ranges r_m (z) and rho_i (e):
+  zeta_m = z_m / r_m, eps_i = e_i / rho_i          Q15 (clamped to +-1)
+  w_mi   = (zeta_m eps_i) >> 15 (w_0i = eps_i)      Q15
+  acc_j  = sum_mi w_mi beta_jmi                     Q30 in int32
+  u_fb,j = -Lambda_j acc_j / 2^30,   beta_jmi = B_jmi r_m rho_i / Lambda_j in Q15,
+with Lambda_j = max over nodes of sum_mi |B_jmi r_m rho_i|, so acc never overflows int32
+(|acc| <= 32767^2 < 2^31). Errors beyond the ranges clamp: the feedback saturates there, far
+above any actuator's bound (position range 0.5 rad times a gain of ~100 N m/rad).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
+E_POS_RANGE = 0.5               # rad, tracking-error range of the Q15 encoding
+VEL_RANGE = 8.0                 # rad/s: velocities and velocity errors (above no-load speeds)
+
+
+def ranges(law):
+    nsel = len(law.select)
+    r = np.array([1.0] + [law.h / 2 * 1.000001] * nsel + [VEL_RANGE] * (len(law.zidx) - nsel))
+    rho = np.array([E_POS_RANGE] * law.n + [VEL_RANGE] * law.n)
+    return r, rho
+
+
+def quantise(law):
+    """(beta int16 [node][nj][nm][nx], Lambda [nj], r [nm], rho [nx])."""
+    r, rho = ranges(law)
+    r, rho = [float(v) for v in r], [float(v) for v in rho]
+    nodes = law.all_nodes()
+    B = np.array([np.concatenate([G0[:, None, :], np.transpose(D, (1, 0, 2))], axis=1)
+                  for _, G0, D in nodes])                     # [node][j][m][i]
+    C = B * np.array(r)[None, None, :, None] * np.array(rho)[None, None, None, :]
+    lam = np.abs(C).sum(axis=(2, 3)).max(axis=0)               # [j]
+    beta = np.rint(C / lam[None, :, None, None] * 32767).astype(np.int16)
+    return beta, lam, r, rho
+
+
+def _f(v: float) -> str:
+    s = f"{float(v):.9g}"
+    return (s if any(c in s for c in ".en") else s + ".0") + "F"
+
+
+def c_preamble(law) -> str:
+    beta, lam, r, rho = quantise(law)
+    nodes = beta.shape[0]
+    per = int(np.prod(beta.shape[1:]))
+    chunk = max(1, AVR_OBJECT_MAX // (per * 2))
+    arrays, index = [], []
+    for c0 in range(0, nodes, chunk):
+        part = beta[c0:c0 + chunk].reshape(-1, per)
+        body = ",\n".join("  {" + ", ".join(str(int(v)) for v in row) + "}" for row in part)
+        arrays.append(f"static const int16_t scout_law_b{c0 // chunk}[{len(part)}][{per}] PROGMEM = {{\n{body}\n}};")
+        index.append(f"&scout_law_b{c0 // chunk}[0][0]")
+    return f"""#include <stdint.h>   /* int16_t, int32_t */
+#ifdef __AVR__
+#include <avr/pgmspace.h>   /* PROGMEM, pgm_read_word: the tables stay in flash */
+#define SCOUT_TABLE_WORD(p) ((int16_t)pgm_read_word(p))
+#else
+#define PROGMEM
+#define SCOUT_TABLE_WORD(p) (*(p))
+#endif
+
+/* Q15 bilinear-form tables of the feedback, {nodes} nodes x {per} coefficients [j][m][i],
+ * {beta.nbytes} bytes, in chunks of {chunk} nodes (avr-gcc objects stay below 32 KiB). */
+{chr(10).join(arrays)}
+static const int16_t *const scout_law_chunks[{len(index)}] = {{{", ".join(index)}}};
+#define SCOUT_LAW_CHUNK {chunk}
+#define SCOUT_LAW_NODE_WORDS {per}
+#define SCOUT_LAW_NM {len(r)}
+static const float scout_law_lambda[SCOUT_LAW_NJ] = {{{", ".join(_f(v * 2.0 ** -30) for v in lam)}}};
+static const float scout_law_inv_r[SCOUT_LAW_NM] = {{{", ".join(_f(32767 / v) for v in r)}}};
+static const float scout_law_inv_rho[SCOUT_LAW_NX] = {{{", ".join(_f(32767 / v) for v in rho)}}};
+
+/* v (already in Q15 units) rounded to nearest and clamped to int16's symmetric range */
+static int16_t scout_q15(float v)
+{{
+    if (v > 32767.0F) return 32767;
+    if (v < -32767.0F) return -32767;
+    return (int16_t)(v >= 0.0F ? v + 0.5F : v - 0.5F);
+}}
+"""
+
+
+def c_feedback(law) -> str:
+    """static void scout_law_feedback(x, e, ufb): ufb = G(x) e (the caller negates)."""
+    nsel = len(law.select)
+    strides, stride = [], 1
+    for m in reversed(law.shape):
+        strides.insert(0, stride)
+        stride *= m
+    L = ["static void scout_law_feedback(const float x[SCOUT_LAW_NX], const float e[SCOUT_LAW_NX],",
+         "                               float ufb[SCOUT_LAW_NJ])", "{",
+         "    int node = 0;", "    int16_t zq[SCOUT_LAW_NM];", "    int16_t eq[SCOUT_LAW_NX];",
+         "    zq[0] = 0;   /* unused: the constant term takes eps directly */"]
+    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides)):
+        L += ["    {",
+              f"        float f = (x[{i}] - ({_f(lo)})) * {_f(1 / law.h)} + 0.5F;",
+              "        if (f < 0.0F) f = 0.0F;",
+              f"        if (f > {_f(size - 1)}) f = {_f(size - 1)};",
+              "        const int i = (int)f;",
+              f"        node += i * {st};",
+              f"        zq[{k + 1}] = scout_q15((x[{i}] - ({_f(lo)} + {_f(law.h)} * (float)i)) * scout_law_inv_r[{k + 1}]);",
+              "    }"]
+    for k, i in enumerate(law.zidx[nsel:]):
+        L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
+    L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);",
+          "    /* w[m][i] = zeta_m eps_i in Q15 (w[0][i] = eps_i) */",
+          "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
+          "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = eq[i];",
+          "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
+          "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
+          "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 15);",
+          "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
+          "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
+          "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
+          "        int32_t acc = 0;",
+          "        const int16_t *wp = &w[0][0];",
+          "        for (int k = 0; k < SCOUT_LAW_NM * SCOUT_LAW_NX; k++)",
+          "            acc += (int32_t)wp[k] * SCOUT_TABLE_WORD(b++);",
+          "        ufb[j] = scout_law_lambda[j] * (float)acc;",
+          "    }", "}"]
+    return "\n".join(L)
+
+
+def py_mirror(law) -> str:
+    """The same integer arithmetic in Python (float64 where C uses float32)."""
+    beta, lam, r, rho = quantise(law)
+    nsel = len(law.select)
+    strides, stride = [], 1
+    for m in reversed(law.shape):
+        strides.insert(0, stride)
+        stride *= m
+    rows = ",\n".join("    " + repr([int(v) for v in node.ravel()]) for node in beta)
+    sel = "\n".join(
+        f"    f = min(max((x[{i}] - ({float(lo)!r})) * {1 / law.h!r} + 0.5, 0.0), {float(size - 1)!r})\n"
+        f"    i = int(f)\n    node += i * {st}\n"
+        f"    zq[{k + 1}] = _q15((x[{i}] - ({float(lo)!r} + {law.h!r} * i)) * {32767 / r[k + 1]!r})"
+        for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides)))
+    vel = "\n".join(f"    zq[{nsel + 1 + k}] = _q15(x[{i}] * {32767 / r[nsel + 1 + k]!r})"
+                    for k, i in enumerate(law.zidx[nsel:]))
+    return f'''
+BETA = [
+{rows}
+]
+LAMBDA = {[float(v * 2.0 ** -30) for v in lam]!r}
+INV_RHO = {[float(32767 / v) for v in rho]!r}
+NM = {len(r)}
+
+
+def _q15(v):
+    if v > 32767.0:
+        return 32767
+    if v < -32767.0:
+        return -32767
+    return int(v + 0.5) if v >= 0.0 else -int(-v + 0.5)
+
+
+def feedback(x, e):
+    node = 0
+    zq = [0] * NM
+{sel}
+{vel}
+    eq = [_q15(e[i] * INV_RHO[i]) for i in range(NX)]
+    w = [eq] + [[(zq[m] * eq[i]) >> 15 for i in range(NX)] for m in range(1, NM)]
+    flat = [v for row in w for v in row]
+    b = BETA[node]
+    per = NM * NX
+    return [LAMBDA[j] * sum(flat[k] * b[j * per + k] for k in range(per)) for j in range(NJ)]
+'''
