@@ -1,0 +1,677 @@
+// scout-bridge: an ATmega2560 ELF on libsimavr, advanced in simulated time in lockstep with a plant.
+// Protocol on stdin/stdout: hil_sim/PROTOCOL.md. Diagnostics go to stderr only.
+#include <errno.h>           // errno, EINTR
+#include <getopt.h>          // getopt_long
+#include <poll.h>            // poll
+#include <signal.h>          // sigaction
+#include <stdarg.h>          // va_list (simavr's logger)
+#include <stdio.h>           // fprintf
+#include <stdlib.h>          // strtod, strtoul, exit
+#include <string.h>          // memcpy, strcmp
+#include <sys/stat.h>        // lstat, S_ISLNK
+#include <time.h>            // clock_gettime, clock_nanosleep
+#include <unistd.h>          // read, write, dup, dup2, symlink
+#include "bridge.h"          // bridge_t, pins_*, uart_*
+#include "sim_avr.h"         // avr_make_mcu_by_name, avr_init, avr_run, avr_reset
+#include "sim_elf.h"         // elf_read_firmware, avr_load_firmware
+#include "sim_io.h"          // avr_io_getirq
+#include "avr_adc.h"         // AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0
+#include "avr_extint.h"      // avr_extint_set_strict_lvl_trig
+#include "avr_eeprom.h"      // AVR_IOCTL_EEPROM_GET / _SET
+
+#define PROTO_VERSION 1
+#define MSG_TICK 0x01
+#define MSG_PEEK 0x02
+#define MSG_QUIT 0x03
+#define MSG_HELLO 0x81
+#define MSG_TICK_REPLY 0x82
+#define MSG_PEEK_REPLY 0x83
+#define MSG_BYE 0x84
+#define MSG_ERROR 0x8F
+#define MAX_TICK_CYCLES 16000000u   // one simulated second at 16 MHz
+#define MAX_PEEK 8704u              // all of the ATmega2560's data space
+#define MAX_PAYLOAD 65535u
+
+bridge_t B;
+
+static int proto_in = 0, proto_out = -1;
+static int io_timeout_ms = 60000;
+static double pace = 0.0;           // 0: as fast as possible; 1: real time; 2: twice real time
+static int verbose = 0, want_stats = 0;
+static const char *pty_link = NULL;
+static const char *eeprom_file = NULL;
+static volatile sig_atomic_t stop_requested = 0;
+static void (*core_reset)(avr_t *avr);
+static avr_irq_t *adc_irq[N_ADC];
+static uint8_t payload[MAX_PAYLOAD];
+static uint8_t reply[MAX_PAYLOAD + 4];
+static uint32_t log_count = 0;
+
+// statistics (stderr only: wall time must never reach the deterministic protocol stream)
+static struct { uint64_t ticks, cycles; double wall, sim, wait; } st;
+
+static double now_s(void)
+{
+	struct timespec t;
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static void on_signal(int sig) { (void)sig; stop_requested = 1; }
+
+// simavr's log, bounded: a firmware that floods it must not flood the plant's stderr.
+static void bridge_logger(avr_t *avr, const int level, const char *fmt, va_list ap)
+{
+	(void)avr;
+	if (level > (verbose ? LOG_TRACE : LOG_ERROR))
+		return;
+	if (++log_count == 200)
+		fprintf(stderr, "scout-bridge: further simavr messages suppressed\n");
+	if (log_count >= 200)
+		return;
+	fprintf(stderr, "simavr: ");
+	vfprintf(stderr, fmt, ap);
+}
+
+// The firmware put the core to sleep: let simulated time jump instead of waiting in wall time.
+static void bridge_sleep(avr_t *avr, avr_cycle_count_t how_long) { (void)avr; (void)how_long; }
+
+static void reset_hook(avr_t *avr)
+{
+	B.reset_seen = 1;
+	if (core_reset)
+		core_reset(avr);
+}
+
+static avr_cycle_count_t tick_end_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+	(void)avr; (void)when; (void)param;
+	return 0;
+}
+
+static void strict_level_trigger_off(avr_t *avr)
+{
+	// INT4/INT5 share pins with OC3B/OC3C; the level-trigger emulation would poll every
+	// cycle while such a pin is low (gotcha 1 of hil.md)
+	for (int i = 0; i < 8; i++)
+		avr_extint_set_strict_lvl_trig(avr, (uint8_t)i, 0);
+}
+
+// MCUSR: the register holding the reset flags (data address 0x54 on the ATmega2560)
+static uint8_t mcusr(avr_t *avr) { return avr->data[avr->reset_flags.porf.reg]; }
+
+// Called after every avr_run() that went through avr_reset(): put back what a reset undoes.
+static void after_reset(void)
+{
+	avr_t *avr = B.avr;
+	B.reset_seen = 0;
+	if (B.external_reset)
+		avr_regbit_set(avr, avr->reset_flags.extrf);
+	uint8_t m = mcusr(avr);
+	B.in_reset_fixup = 1;
+	pins_reset_fixup(&B);
+	B.in_reset_fixup = 0;
+	strict_level_trigger_off(avr);
+	uart_clear_flags(&B);
+	if (B.n_reset_ev >= RESET_EVENTS_MAX) {
+		B.resets_lost++;
+		return;
+	}
+	reset_event_t *e = &B.reset_ev[B.n_reset_ev++];
+	e->cycle = avr->cycle;
+	e->mcusr = m;
+	e->kind = B.external_reset ? RESET_EXTERNAL
+		: avr_regbit_get(avr, avr->reset_flags.wdrf) ? RESET_WATCHDOG : RESET_OTHER;
+}
+
+static int halted(int state)
+{
+	return state == cpu_Done || state == cpu_Crashed || state == cpu_Stopped || state == cpu_Limbo;
+}
+
+// Run until avr->cycle reaches target. A cycle timer at the target bounds each sleep, so a
+// sleeping core wakes exactly there; a halted core just lets the time pass.
+static void run_until(avr_cycle_count_t target)
+{
+	avr_t *avr = B.avr;
+	if (avr->cycle >= target)
+		return;
+	avr_cycle_timer_register(avr, target - avr->cycle, tick_end_timer, NULL);
+	while (avr->cycle < target) {
+		if (halted(avr->state)) {
+			avr->cycle = target;
+			break;
+		}
+		avr_run(avr);
+		if (B.reset_seen) {
+			after_reset();     // the reset emptied the cycle-timer pool
+			if (avr->cycle < target)
+				avr_cycle_timer_register(avr, target - avr->cycle, tick_end_timer, NULL);
+		}
+	}
+	avr_cycle_timer_cancel(avr, tick_end_timer, NULL);
+}
+
+static void external_reset(void)
+{
+	B.external_reset = 1;
+	avr_reset(B.avr);
+	if (B.reset_seen)
+		after_reset();
+	B.external_reset = 0;
+}
+
+// ---- framing: u8 type, u8 reserved (0), u16 payload length, payload (little-endian) ----
+
+static int io_wait(int fd, short ev)
+{
+	struct pollfd p = { .fd = fd, .events = ev };
+	for (;;) {
+		int r = poll(&p, 1, io_timeout_ms);
+		if (r > 0)
+			return 0;
+		if (r == 0) {
+			fprintf(stderr, "scout-bridge: no plant traffic for %d ms, giving up\n", io_timeout_ms);
+			return -1;
+		}
+		if (errno != EINTR || stop_requested)
+			return -1;
+	}
+}
+
+static int read_exact(uint8_t *p, size_t n)
+{
+	while (n) {
+		if (io_wait(proto_in, POLLIN) < 0)
+			return -1;
+		ssize_t r = read(proto_in, p, n);
+		if (r == 0)
+			return -1;            // the plant closed its end: a normal way to stop
+		if (r < 0) {
+			if (errno == EINTR && !stop_requested)
+				continue;
+			return -1;
+		}
+		p += r;
+		n -= (size_t)r;
+	}
+	return 0;
+}
+
+static int write_all(const uint8_t *p, size_t n)
+{
+	while (n) {
+		if (io_wait(proto_out, POLLOUT) < 0)
+			return -1;
+		ssize_t w = write(proto_out, p, n);
+		if (w < 0) {
+			if (errno == EINTR && !stop_requested)
+				continue;
+			return -1;
+		}
+		p += w;
+		n -= (size_t)w;
+	}
+	return 0;
+}
+
+static size_t put_u8(uint8_t *p, uint8_t v) { p[0] = v; return 1; }
+static size_t put_u16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); return 2; }
+static size_t put_u32(uint8_t *p, uint32_t v) { for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i)); return 4; }
+static size_t put_u64(uint8_t *p, uint64_t v) { for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i)); return 8; }
+static uint16_t get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+static uint32_t get_u32(const uint8_t *p) { return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24); }
+
+static int send_msg(uint8_t type, size_t len)
+{
+	reply[0] = type;
+	reply[1] = 0;
+	put_u16(reply + 2, (uint16_t)len);
+	return write_all(reply, len + 4);
+}
+
+static void send_error(const char *msg)
+{
+	size_t n = strlen(msg);
+	if (n > 512)
+		n = 512;
+	memcpy(reply + 4, msg, n);
+	send_msg(MSG_ERROR, n);
+	fprintf(stderr, "scout-bridge: %s\n", msg);
+}
+
+static int send_hello(void)
+{
+	uint8_t *p = reply + 4;
+	size_t n = 0;
+	n += put_u32(p + n, PROTO_VERSION);
+	n += put_u32(p + n, B.avr->frequency);
+	n += put_u8(p + n, N_SERVO);
+	n += put_u8(p + n, N_ADC);
+	n += put_u8(p + n, (uint8_t)B.n_markers);
+	n += put_u8(p + n, (uint8_t)B.uart_mode);
+	n += put_u32(p + n, B.attach_window_cycles);
+	size_t l = strlen(B.pty_name);
+	memcpy(p + n, B.pty_name, l);
+	n += l;
+	return send_msg(MSG_HELLO, n);
+}
+
+static int send_tick_reply(void)
+{
+	uint8_t *p = reply + 4;
+	size_t n = 0;
+	avr_t *avr = B.avr;
+	uint32_t n_tx = 0;
+	if (B.uart_mode == UART_STREAM) {
+		n_tx = ring_used(&B.tx);
+		if (n_tx > TX_PER_REPLY_MAX)
+			n_tx = TX_PER_REPLY_MAX;
+	}
+	n += put_u64(p + n, avr->cycle);
+	n += put_u8(p + n, (uint8_t)avr->state);
+	n += put_u8(p + n, (uint8_t)B.led_level);
+	n += put_u8(p + n, (uint8_t)B.n_reset_ev);
+	n += put_u8(p + n, 0);
+	n += put_u16(p + n, (uint16_t)B.n_marker_ev);
+	n += put_u16(p + n, (uint16_t)n_tx);
+	n += put_u32(p + n, B.markers_lost + B.resets_lost);
+	for (int i = 0; i < N_SERVO; i++) {
+		servo_cap_t *s = &B.servo[i];
+		uint8_t flags = 0;
+		if (s->ever && avr->cycle - s->last_fall <= B.attach_window_cycles)
+			flags |= 1;                       // attached: pulsing
+		if (s->level)
+			flags |= 2;                       // pin high now
+		if (s->last_truncated)
+			flags |= 4;                       // the last pulse was cut by a reset
+		if (s->ever)
+			flags |= 8;
+		n += put_u64(p + n, s->last_rise);
+		n += put_u32(p + n, s->last_width);
+		n += put_u8(p + n, (uint8_t)(s->n_new > 255 ? 255 : s->n_new));
+		n += put_u8(p + n, flags);
+	}
+	n += put_u32(p + n, B.tx_total);
+	n += put_u32(p + n, B.rx_fed_total);
+	n += put_u32(p + n, B.rx_dropped_total);
+	n += put_u32(p + n, ring_used(&B.rx));
+	n += put_u32(p + n, B.tx_dropped_total);
+	for (uint32_t i = 0; i < B.n_reset_ev; i++) {
+		n += put_u64(p + n, B.reset_ev[i].cycle);
+		n += put_u8(p + n, B.reset_ev[i].kind);
+		n += put_u8(p + n, B.reset_ev[i].mcusr);
+	}
+	for (uint32_t i = 0; i < B.n_marker_ev; i++) {
+		n += put_u64(p + n, B.marker_ev[i].cycle);
+		n += put_u8(p + n, B.marker_ev[i].index);
+		n += put_u8(p + n, B.marker_ev[i].level);
+	}
+	for (uint32_t i = 0; i < n_tx; i++)
+		p[n++] = ring_get(&B.tx);
+	return send_msg(MSG_TICK_REPLY, n);
+}
+
+// --pace: hold each reply until wall time catches up with simulated time / pace. The clock
+// starts at the first TICK; a lag beyond 0.2 s (a slow plant) is forgiven, not caught up in
+// a burst.
+static void pace_to_wall(void)
+{
+	static int started = 0;
+	static double t0;
+	static avr_cycle_count_t c0;
+	double now = now_s();
+	if (!started) {
+		started = 1;
+		t0 = now;
+		c0 = B.avr->cycle;
+		return;
+	}
+	double sim = (double)(B.avr->cycle - c0) / (double)B.avr->frequency;
+	double target = t0 + sim / pace;
+	if (target < now - 0.2) {
+		t0 += now - 0.2 - target;
+		return;
+	}
+	if (target <= now)
+		return;
+	struct timespec ts;
+	ts.tv_sec = (time_t)target;
+	ts.tv_nsec = (long)((target - (double)ts.tv_sec) * 1e9);
+	while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR && !stop_requested)
+		;
+}
+
+// One TICK: set the ADC, take host bytes, (optionally) reset at an instant, run, answer.
+static int do_tick(size_t len, avr_cycle_count_t *nominal)
+{
+	if (len < 22) {
+		send_error("TICK payload shorter than 22 bytes");
+		return -1;
+	}
+	uint32_t cycles = get_u32(payload);
+	uint32_t reset_at = get_u32(payload + 4);
+	uint16_t n_uart = get_u16(payload + 20);
+	if (cycles == 0 || cycles > MAX_TICK_CYCLES) {
+		send_error("TICK length must be 1..16000000 cycles");
+		return -1;
+	}
+	if (reset_at != 0xFFFFFFFFu && reset_at >= cycles) {
+		send_error("TICK reset_at must be below the tick length (or 0xFFFFFFFF)");
+		return -1;
+	}
+	if ((size_t)22 + n_uart != len) {
+		send_error("TICK payload length does not match its UART byte count");
+		return -1;
+	}
+	if (n_uart && B.uart_mode != UART_STREAM) {
+		send_error("TICK carries UART bytes but the bridge runs with --uart pty");
+		return -1;
+	}
+	pins_tick_begin(&B);
+	B.n_reset_ev = 0;
+	for (int i = 0; i < N_ADC; i++) {
+		uint16_t mv = get_u16(payload + 8 + 2 * i);
+		avr_raise_irq(adc_irq[i], mv > 5000 ? 5000 : mv);
+	}
+	if (B.uart_mode == UART_STREAM)
+		uart_host_bytes(&B, payload + 22, n_uart);
+	else
+		uart_pty_pull(&B);
+	uart_feed(&B);
+	avr_cycle_count_t start = *nominal;
+	*nominal = start + cycles;
+	if (reset_at != 0xFFFFFFFFu) {
+		run_until(start + reset_at);
+		external_reset();
+		uart_feed(&B);
+	}
+	run_until(*nominal);
+	uart_feed(&B);
+	if (B.uart_mode == UART_PTY)
+		uart_pty_push(&B);
+	return send_tick_reply();
+}
+
+static int do_peek(size_t len)
+{
+	if (len != 4) {
+		send_error("PEEK payload must be 4 bytes");
+		return -1;
+	}
+	uint16_t addr = get_u16(payload), n = get_u16(payload + 2);
+	if (n > MAX_PEEK || (uint32_t)addr + n > (uint32_t)B.avr->ramend + 1) {
+		send_error("PEEK outside the data space");
+		return -1;
+	}
+	put_u16(reply + 4, addr);
+	memcpy(reply + 6, B.avr->data + addr, n);
+	return send_msg(MSG_PEEK_REPLY, (size_t)n + 2);
+}
+
+// --eeprom FILE: the EEPROM's contents survive from one run to the next, as on the chip.
+#define EEPROM_MAX 4096
+static int eeprom_load(avr_t *avr, const char *path)
+{
+	uint8_t buf[EEPROM_MAX];
+	uint32_t size = avr->e2end + 1;
+	if (size > sizeof buf)
+		return -1;
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return 0;                 // no file yet: the erased EEPROM (or the ELF's .eeprom)
+	size_t n = fread(buf, 1, sizeof buf, f);
+	int extra = fgetc(f) != EOF;
+	fclose(f);
+	if (n != size || extra) {
+		fprintf(stderr, "scout-bridge: %s holds %zu bytes, the EEPROM %u\n", path, n, size);
+		return -1;
+	}
+	avr_eeprom_desc_t d = { .ee = buf, .offset = 0, .size = size };
+	avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+	// simavr 1.6 answers -1 to these ioctls even when they work: check by reading back
+	avr_eeprom_desc_t g = { .ee = NULL, .offset = 0, .size = size };
+	avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &g);
+	return g.ee && memcmp(g.ee, buf, size) == 0 ? 0 : -1;
+}
+
+static int eeprom_save(avr_t *avr, const char *path)
+{
+	char tmp[4096];
+	// with .ee = NULL the GET ioctl hands out simavr's own EEPROM array
+	avr_eeprom_desc_t d = { .ee = NULL, .offset = 0, .size = avr->e2end + 1 };
+	avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d);
+	if (!d.ee)
+		return -1;
+	if (snprintf(tmp, sizeof tmp, "%s.tmp", path) >= (int)sizeof tmp)
+		return -1;
+	FILE *f = fopen(tmp, "wb");
+	if (!f)
+		return -1;
+	int ok = fwrite(d.ee, 1, d.size, f) == d.size;
+	ok = (fclose(f) == 0) && ok;
+	if (!ok || rename(tmp, path) != 0) {
+		unlink(tmp);
+		return -1;
+	}
+	return 0;
+}
+
+static void usage(FILE *f)
+{
+	fprintf(f,
+		"usage: scout-bridge [options] FIRMWARE.elf\n"
+		"Runs the ELF on a simulated ATmega2560 in lockstep with a plant on stdin/stdout\n"
+		"(binary protocol: hil_sim/PROTOCOL.md). UART0 is a pseudo-terminal unless --uart stream.\n"
+		"  --uart pty|stream      UART0 on a pty (default) or carried in the TICK messages\n"
+		"  --pace X               run at X times real time (1 = real time); default 0 = flat out\n"
+		"  --servo-pins LIST      6 pins, default H3,H4,H5,L3,L4,L5 (left j1..3, right j1..3)\n"
+		"  --marker-pins LIST     up to 8 pins whose edges are stamped, default A0,A1\n"
+		"  --led-pin PIN          default B7 (Mega D13)\n"
+		"  --attach-window-us N   a servo is attached while its last pulse ended < N us ago (30000)\n"
+		"  --hold-rx              keep host bytes while the receiver is off (default: drop them)\n"
+		"  --pty-link PATH        also make PATH a symlink to the pty slave\n"
+		"  --eeprom FILE          load the EEPROM from FILE (if it exists), save it there at exit\n"
+		"  --io-timeout-ms N      give up after N ms without plant traffic (60000)\n"
+		"  --mmcu NAME --freq HZ  core and clock when the ELF has no .mmcu section\n"
+		"  --stats                print speed figures to stderr at exit\n"
+		"  -v                     simavr trace messages to stderr\n"
+		"example: scout-bridge --uart stream --stats build/firmware/scout.elf\n");
+}
+
+static int parse_pin_list(const char *s, pin_t *out, int max, int *count)
+{
+	char buf[128];
+	if (strlen(s) >= sizeof buf)
+		return -1;
+	strcpy(buf, s);
+	int n = 0;
+	for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+		if (n >= max || pin_parse(tok, &out[n]) < 0)
+			return -1;
+		n++;
+	}
+	*count = n;
+	return 0;
+}
+
+int main(int argc, char **argv)
+{
+	// the protocol owns the original stdout; anything simavr prints lands on stderr
+	proto_out = dup(1);
+	dup2(2, 1);
+	const char *mmcu = "atmega2560";
+	uint32_t freq = 16000000;
+	uint32_t attach_us = 30000;
+	const char *servo_pins = "H3,H4,H5,L3,L4,L5", *marker_pins = "A0,A1", *led_pin = "B7";
+	const char *uart = "pty";
+	enum { O_UART = 256, O_PACE, O_SERVO, O_MARKER, O_LED, O_ATTACH, O_HOLD, O_LINK, O_TIMEOUT,
+		O_MMCU, O_FREQ, O_STATS, O_EEPROM };
+	static const struct option opts[] = {
+		{ "uart", 1, 0, O_UART }, { "pace", 1, 0, O_PACE }, { "servo-pins", 1, 0, O_SERVO },
+		{ "marker-pins", 1, 0, O_MARKER }, { "led-pin", 1, 0, O_LED },
+		{ "attach-window-us", 1, 0, O_ATTACH }, { "hold-rx", 0, 0, O_HOLD },
+		{ "pty-link", 1, 0, O_LINK }, { "io-timeout-ms", 1, 0, O_TIMEOUT },
+		{ "mmcu", 1, 0, O_MMCU }, { "freq", 1, 0, O_FREQ }, { "stats", 0, 0, O_STATS },
+		{ "eeprom", 1, 0, O_EEPROM },
+		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 } };
+	int c;
+	while ((c = getopt_long(argc, argv, "hv", opts, NULL)) != -1) {
+		switch (c) {
+		case O_UART: uart = optarg; break;
+		case O_PACE: pace = strtod(optarg, NULL); break;
+		case O_SERVO: servo_pins = optarg; break;
+		case O_MARKER: marker_pins = optarg; break;
+		case O_LED: led_pin = optarg; break;
+		case O_ATTACH: attach_us = (uint32_t)strtoul(optarg, NULL, 10); break;
+		case O_HOLD: B.hold_rx_while_disabled = 1; break;
+		case O_LINK: pty_link = optarg; break;
+		case O_TIMEOUT: io_timeout_ms = (int)strtol(optarg, NULL, 10); break;
+		case O_MMCU: mmcu = optarg; break;
+		case O_FREQ: freq = (uint32_t)strtoul(optarg, NULL, 10); break;
+		case O_STATS: want_stats = 1; break;
+		case O_EEPROM: eeprom_file = optarg; break;
+		case 'v': verbose = 1; break;
+		case 'h': usage(stdout); return 0;
+		default: usage(stderr); return 2;
+		}
+	}
+	if (optind != argc - 1) {
+		usage(stderr);
+		return 2;
+	}
+	const char *elf = argv[optind];
+	int n_servo = 0;
+	if (strcmp(uart, "pty") && strcmp(uart, "stream")) {
+		fprintf(stderr, "scout-bridge: --uart must be pty or stream\n");
+		return 2;
+	}
+	B.uart_mode = strcmp(uart, "stream") ? UART_PTY : UART_STREAM;
+	if (parse_pin_list(servo_pins, B.servo_pin, N_SERVO, &n_servo) < 0 || n_servo != N_SERVO ||
+			parse_pin_list(marker_pins, B.marker_pin, MAX_MARKERS, &B.n_markers) < 0 ||
+			pin_parse(led_pin, &B.led_pin) < 0) {
+		fprintf(stderr, "scout-bridge: bad pin list (want e.g. --servo-pins H3,H4,H5,L3,L4,L5)\n");
+		return 2;
+	}
+	if (pace < 0 || io_timeout_ms <= 0 || attach_us == 0 || attach_us > 10000000) {
+		fprintf(stderr, "scout-bridge: bad --pace, --io-timeout-ms or --attach-window-us\n");
+		return 2;
+	}
+
+	struct sigaction sa = { 0 };
+	sa.sa_handler = on_signal;
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+	signal(SIGPIPE, SIG_IGN);
+	avr_global_logger_set(bridge_logger);
+
+	elf_firmware_t fw;
+	memset(&fw, 0, sizeof fw);
+	if (elf_read_firmware(elf, &fw) != 0 || fw.flashsize == 0) {
+		fprintf(stderr, "scout-bridge: cannot read firmware %s\n", elf);
+		return 1;
+	}
+	if (fw.mmcu[0] && strcmp(fw.mmcu, mmcu)) {
+		fprintf(stderr, "scout-bridge: the ELF is built for %s, not %s\n", fw.mmcu, mmcu);
+		return 1;
+	}
+	snprintf(fw.mmcu, sizeof fw.mmcu, "%s", mmcu);
+	if (!fw.frequency)
+		fw.frequency = freq;        // a bare ELF carries no clock (gotcha 3)
+	avr_t *avr = avr_make_mcu_by_name(fw.mmcu);
+	if (!avr) {
+		fprintf(stderr, "scout-bridge: simavr has no core %s\n", fw.mmcu);
+		return 1;
+	}
+	B.avr = avr;
+	avr_init(avr);
+	avr_load_firmware(avr, &fw);
+	if (!fw.vcc) avr->vcc = 5000;
+	if (!fw.avcc) avr->avcc = 5000;   // AVcc reference: mV * 1023 / 5000 reads back exactly
+	if (!fw.aref) avr->aref = 5000;
+	if (eeprom_file && eeprom_load(avr, eeprom_file) < 0) {
+		fprintf(stderr, "scout-bridge: cannot load EEPROM from %s\n", eeprom_file);
+		return 1;
+	}
+	avr->sleep = bridge_sleep;
+	core_reset = avr->reset;
+	avr->reset = reset_hook;
+	strict_level_trigger_off(avr);
+	B.attach_window_cycles = (uint32_t)((uint64_t)attach_us * avr->frequency / 1000000u);
+	for (int i = 0; i < N_ADC; i++)
+		adc_irq[i] = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + i);
+	if (pins_attach(&B) < 0 || uart_attach(&B) < 0)
+		return 1;
+	B.pty_master = B.pty_slave = -1;
+	if (B.uart_mode == UART_PTY) {
+		if (uart_open_pty(&B) < 0)
+			return 1;
+		fprintf(stderr, "scout-bridge: UART0 on %s\n", B.pty_name);
+		if (pty_link) {
+			struct stat sb;
+			if (lstat(pty_link, &sb) == 0 && S_ISLNK(sb.st_mode))
+				unlink(pty_link);     // a stale link of an earlier run; never a real file
+			if (symlink(B.pty_name, pty_link) < 0)
+				fprintf(stderr, "scout-bridge: cannot link %s: %s\n", pty_link, strerror(errno));
+			else
+				fprintf(stderr, "scout-bridge: %s -> %s\n", pty_link, B.pty_name);
+		}
+	}
+	if (send_hello() < 0)
+		return 1;
+
+	int rc = 0;
+	avr_cycle_count_t nominal = avr->cycle, c0 = avr->cycle;
+	double t0 = now_s();
+	uint8_t hdr[4];
+	while (!stop_requested) {
+		double tw = now_s();
+		if (read_exact(hdr, 4) < 0)
+			break;
+		size_t len = get_u16(hdr + 2);
+		if (read_exact(payload, len) < 0)
+			break;
+		double ts = now_s();
+		st.wait += ts - tw;
+		if (hdr[0] == MSG_TICK) {
+			if (do_tick(len, &nominal) < 0) { rc = 1; break; }
+			st.ticks++;
+			st.sim += now_s() - ts;
+			if (pace > 0)
+				pace_to_wall();
+		} else if (hdr[0] == MSG_PEEK) {
+			if (do_peek(len) < 0) { rc = 1; break; }
+		} else if (hdr[0] == MSG_QUIT) {
+			put_u64(reply + 4, avr->cycle);
+			send_msg(MSG_BYE, 8);
+			break;
+		} else {
+			send_error("unknown message type");
+			rc = 1;
+			break;
+		}
+	}
+	if (eeprom_file && eeprom_save(avr, eeprom_file) < 0) {
+		fprintf(stderr, "scout-bridge: cannot save EEPROM to %s\n", eeprom_file);
+		rc = 1;
+	}
+	st.wall = now_s() - t0;
+	st.cycles = avr->cycle - c0;
+	if (want_stats) {
+		double simsec = (double)st.cycles / avr->frequency;
+		fprintf(stderr,
+			"scout-bridge: %llu ticks, %.3f s simulated in %.3f s wall: %.1fx real time\n"
+			"scout-bridge: simulating %.3f s (effective %.1f MHz), waiting for the plant %.3f s\n"
+			"scout-bridge: per tick: %.1f us simulating, %.1f us waiting\n",
+			(unsigned long long)st.ticks, simsec, st.wall, st.wall > 0 ? simsec / st.wall : 0.0,
+			st.sim, st.sim > 0 ? st.cycles / st.sim / 1e6 : 0.0, st.wait,
+			st.ticks ? 1e6 * st.sim / st.ticks : 0.0, st.ticks ? 1e6 * st.wait / st.ticks : 0.0);
+	}
+	if (pty_link && B.uart_mode == UART_PTY) {
+		char target[sizeof B.pty_name];
+		ssize_t n = readlink(pty_link, target, sizeof target - 1);
+		if (n > 0 && (target[n] = 0, !strcmp(target, B.pty_name)))
+			unlink(pty_link);
+	}
+	return rc;
+}

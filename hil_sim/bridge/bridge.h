@@ -1,0 +1,117 @@
+// Shared state of scout-bridge: the simulated MCU, its watched pins, UART link and counters.
+#ifndef SCOUT_BRIDGE_H
+#define SCOUT_BRIDGE_H
+
+#include <stdint.h>          // fixed-width protocol fields
+#include <stddef.h>          // size_t
+#include "sim_avr.h"         // avr_t, avr_cycle_count_t
+#include "sim_irq.h"         // avr_irq_t
+
+#define N_SERVO 6            // 3 joints per arm, 2 arms: left j1..3, right j1..3
+#define N_ADC 6              // ADC0..5, one potentiometer each
+#define MAX_MARKERS 8        // marker pins whose edges are stamped
+#define MARKER_EVENTS_MAX 1024  // per tick; further edges are counted as lost
+#define RESET_EVENTS_MAX 16     // per tick; further resets are counted as lost
+#define RING_SIZE 65536u        // UART staging buffers (power of two)
+#define TX_PER_REPLY_MAX 16384u // stream mode: UART bytes returned per reply at most
+
+// A byte ring of fixed size; head and tail run freely, masked on access.
+typedef struct {
+	uint8_t buf[RING_SIZE];
+	uint32_t head, tail;     // head: next write, tail: next read
+} ring_t;
+
+static inline uint32_t ring_used(const ring_t *r) { return r->head - r->tail; }
+static inline uint32_t ring_free(const ring_t *r) { return RING_SIZE - ring_used(r); }
+static inline void ring_put(ring_t *r, uint8_t b) { r->buf[r->head++ & (RING_SIZE - 1)] = b; }
+static inline uint8_t ring_get(ring_t *r) { return r->buf[r->tail++ & (RING_SIZE - 1)]; }
+
+// A pin given on the command line as PORT letter + bit, e.g. "H3".
+typedef struct {
+	char port;
+	uint8_t bit;
+} pin_t;
+
+// Pulse capture of one servo output.
+typedef struct {
+	avr_irq_t *irq;
+	int level;                   // last level seen
+	int rise_valid;              // a rising edge opened the current pulse
+	avr_cycle_count_t rise;      // cycle of that rising edge
+	avr_cycle_count_t last_rise; // rising edge of the last complete pulse
+	avr_cycle_count_t last_fall; // falling edge of the last complete pulse
+	uint32_t last_width;         // cycles high of the last complete pulse
+	uint32_t n_new;              // pulses completed during the current tick
+	int last_truncated;          // the last pulse was cut short by a reset
+	int ever;                    // at least one complete pulse since start
+} servo_cap_t;
+
+typedef struct {
+	avr_cycle_count_t cycle;
+	uint8_t index, level;
+} marker_event_t;
+
+typedef struct {
+	avr_cycle_count_t cycle;
+	uint8_t kind;                // RESET_* below
+	uint8_t mcusr;               // MCUSR right after the reset
+} reset_event_t;
+
+enum { RESET_WATCHDOG = 1, RESET_EXTERNAL = 2, RESET_OTHER = 3 };
+enum { UART_PTY = 0, UART_STREAM = 1 };
+
+typedef struct {
+	avr_t *avr;
+	// configuration
+	int uart_mode;
+	int hold_rx_while_disabled;  // keep host bytes while RXEN=0 instead of dropping them
+	uint32_t attach_window_cycles;
+	pin_t servo_pin[N_SERVO];
+	pin_t marker_pin[MAX_MARKERS];
+	int n_markers;
+	pin_t led_pin;
+	// pins
+	servo_cap_t servo[N_SERVO];
+	avr_irq_t *marker_irq[MAX_MARKERS];
+	int marker_level[MAX_MARKERS];
+	avr_irq_t *led_irq;
+	int led_level;
+	marker_event_t marker_ev[MARKER_EVENTS_MAX];
+	uint32_t n_marker_ev;
+	uint32_t markers_lost;       // total edges not reported (per-tick buffer full)
+	// resets
+	int reset_seen;              // set by the core reset hook, handled after avr_run()
+	int in_reset_fixup;          // pin edges forced low now are reset truncations
+	int external_reset;          // the reset in progress was commanded by the plant
+	reset_event_t reset_ev[RESET_EVENTS_MAX];
+	uint32_t n_reset_ev;
+	uint32_t resets_lost;
+	// UART0
+	avr_irq_t *uart_in_irq;
+	void *uart;                  // avr_uart_t of UART0
+	ring_t rx;                   // host -> firmware, waiting for room in the UART FIFO
+	ring_t tx;                   // firmware -> host, not yet delivered
+	int feeding;                 // re-entrancy guard of uart_feed()
+	uint32_t tx_total, rx_fed_total, rx_dropped_total, tx_dropped_total;
+	int pty_master, pty_slave;
+	char pty_name[128];
+} bridge_t;
+
+extern bridge_t B;
+
+// pins.c
+int pin_parse(const char *s, pin_t *out);
+int pins_attach(bridge_t *b);
+void pins_reset_fixup(bridge_t *b);
+void pins_tick_begin(bridge_t *b);
+
+// uart_link.c
+int uart_attach(bridge_t *b);
+void uart_clear_flags(bridge_t *b);
+int uart_open_pty(bridge_t *b);
+void uart_feed(bridge_t *b);
+void uart_pty_pull(bridge_t *b);
+void uart_pty_push(bridge_t *b);
+void uart_host_bytes(bridge_t *b, const uint8_t *p, size_t n);
+
+#endif

@@ -1,0 +1,314 @@
+"""Lockstep driver of the scout-bridge subprocess (protocol: hil_sim/PROTOCOL.md)."""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import subprocess
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+# message types
+TICK, PEEK, QUIT = 0x01, 0x02, 0x03
+HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR = 0x81, 0x82, 0x83, 0x84, 0x8F
+
+PROTO_VERSION = 1
+N_SERVO = 6
+N_ADC = 6
+NO_RESET = 0xFFFFFFFF
+MAX_TICK_CYCLES = 16_000_000
+MAX_UART_PER_TICK = 65535 - 22
+
+# servo flags
+ATTACHED, PIN_HIGH, TRUNCATED, EVER = 1, 2, 4, 8
+# reset kinds
+RESET_WATCHDOG, RESET_EXTERNAL, RESET_OTHER = 1, 2, 3
+# simavr core states (sim_avr.h)
+CPU_RUNNING, CPU_SLEEPING, CPU_DONE, CPU_CRASHED = 2, 3, 6, 7
+
+_HDR = struct.Struct("<BBH")
+_TICK = struct.Struct("<II6HH")
+_FIXED = struct.Struct("<QBBBBHHI" + "QIBB" * N_SERVO + "5I")   # head, servos, UART counters
+_EVENT = struct.Struct("<QBB")
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_BRIDGE = REPO / "build" / "hil" / "scout-bridge"
+
+
+class BridgeError(RuntimeError):
+    """The bridge refused a message, died, or stopped answering."""
+
+
+class ServoReading(NamedTuple):
+    last_rise: int        # cycle of the rising edge of the last complete pulse
+    width_cycles: int     # its width in CPU cycles (0: no pulse yet)
+    n_new: int            # pulses completed during this tick
+    flags: int
+
+    @property
+    def attached(self) -> bool:
+        return bool(self.flags & ATTACHED)
+
+    @property
+    def truncated(self) -> bool:
+        return bool(self.flags & TRUNCATED)
+
+
+class TickReply(NamedTuple):
+    cycle: int
+    cpu_state: int
+    led: int
+    lost_events: int
+    servos: tuple[ServoReading, ...]
+    tx_total: int
+    rx_fed_total: int
+    rx_dropped_total: int
+    rx_pending: int
+    tx_dropped_total: int
+    resets: tuple[tuple[int, int, int], ...]     # (cycle, kind, MCUSR)
+    markers: tuple[tuple[int, int, int], ...]    # (cycle, marker index, level)
+    uart_out: bytes                              # stream mode: bytes the firmware sent
+
+    def width_us(self, i: int, f_cpu: int = 16_000_000) -> float:
+        return self.servos[i].width_cycles * 1e6 / f_cpu
+
+
+def parse_tick_reply(p) -> TickReply:
+    f = _FIXED.unpack_from(p, 0)
+    cycle, state, led, n_res, _, n_mark, n_tx, lost = f[:8]
+    servos = tuple(ServoReading._make(f[8 + 4 * i:12 + 4 * i]) for i in range(N_SERVO))
+    off = _FIXED.size
+    resets = tuple(_EVENT.unpack_from(p, off + _EVENT.size * i) for i in range(n_res))
+    off += _EVENT.size * n_res
+    markers = tuple(_EVENT.unpack_from(p, off + _EVENT.size * i) for i in range(n_mark))
+    off += _EVENT.size * n_mark
+    if off + n_tx != len(p):
+        raise BridgeError(f"TICK_REPLY of {len(p)} bytes, expected {off + n_tx}")
+    return TickReply(cycle, state, led, lost, servos, *f[32:37], resets, markers,
+                     bytes(p[off:off + n_tx]))
+
+
+class Bridge:
+    """One scout-bridge process running one ELF.
+
+    `tick()` advances the simulated MCU by a number of cycles with the given ADC inputs and
+    returns what happened; `send_tick()` / `recv_reply()` split it so a plant can compute
+    while the bridge simulates (one tick of pipelining). Every wait is bounded by `timeout`.
+    """
+
+    def __init__(self, elf: str | os.PathLike, *, uart: str = "stream", pace: float = 0.0,
+                 bridge: str | os.PathLike | None = None, servo_pins: str | None = None,
+                 marker_pins: str | None = None, attach_window_us: int | None = None,
+                 hold_rx: bool = False, pty_link: str | None = None, timeout: float = 30.0,
+                 eeprom: str | os.PathLike | None = None,
+                 stats: bool = False, log: bytearray | None = None):
+        exe = Path(bridge) if bridge else DEFAULT_BRIDGE
+        if not exe.exists():
+            raise BridgeError(f"{exe} not built: run `make hil-bridge`")
+        if uart not in ("stream", "pty"):
+            raise ValueError("uart must be 'stream' or 'pty'")
+        cmd = [str(exe), "--uart", uart, "--io-timeout-ms", str(int(timeout * 1000) + 1000)]
+        if pace:
+            cmd += ["--pace", repr(float(pace))]
+        if servo_pins:
+            cmd += ["--servo-pins", servo_pins]
+        if marker_pins:
+            cmd += ["--marker-pins", marker_pins]
+        if attach_window_us:
+            cmd += ["--attach-window-us", str(int(attach_window_us))]
+        if hold_rx:
+            cmd += ["--hold-rx"]
+        if pty_link:
+            cmd += ["--pty-link", str(pty_link)]
+        if eeprom:
+            cmd += ["--eeprom", str(eeprom)]
+        if stats:
+            cmd += ["--stats"]
+        cmd.append(str(elf))
+        self.timeout = timeout
+        self.uart_mode = uart
+        # its own session: a terminal's Ctrl-C reaches the plant, which then stops the bridge
+        # with QUIT; if the plant dies the bridge sees EOF on stdin and exits
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, bufsize=0, start_new_session=True)
+        self._out = self.proc.stdout.fileno()
+        self._in = self.proc.stdin.fileno()
+        self._err = self.proc.stderr.fileno()
+        os.set_blocking(self._err, False)
+        os.set_blocking(self._out, False)
+        os.set_blocking(self._in, False)
+        self._rbuf = bytearray()
+        self._rpos = 0
+        self.stderr_text = b""
+        self.log = log  # when a bytearray, every reply payload is appended (determinism checks)
+        self._inflight = 0
+        self._closed = False
+        try:
+            t, p = self._read_msg()
+            if t != HELLO:
+                raise BridgeError(f"expected HELLO, got type {t:#x}: {p[:200]!r}")
+            version, self.f_cpu, n_servo, n_adc, self.n_markers, mode, self.attach_window_cycles = \
+                struct.unpack_from("<IIBBBBI", p, 0)
+            if version != PROTO_VERSION or n_servo != N_SERVO or n_adc != N_ADC:
+                raise BridgeError(f"bridge speaks protocol {version} with {n_servo} servos, "
+                                  f"{n_adc} ADC channels; this driver wants {PROTO_VERSION}/6/6")
+        except BaseException:
+            self.proc.kill()
+            self.proc.wait()
+            for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+                f.close()
+            raise
+        self.pty = p[16:].decode() or None
+        self.cycle = 0
+        self.ticks = 0
+
+    # -- low level ---------------------------------------------------------------------
+    def _drain_stderr(self) -> None:
+        try:
+            while True:
+                chunk = os.read(self._err, 65536)
+                if not chunk:
+                    break
+                self.stderr_text = (self.stderr_text + chunk)[-65536:]
+        except (BlockingIOError, OSError):
+            pass
+
+    def _fill(self, n: int) -> None:
+        """Read until the buffer holds n bytes (a whole reply usually arrives in one read)."""
+        deadline = None
+        while len(self._rbuf) - self._rpos < n:
+            try:
+                chunk = os.read(self._out, 262144)
+            except BlockingIOError:
+                if deadline is None:
+                    deadline = time.monotonic() + self.timeout
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise BridgeError(f"bridge silent for {self.timeout} s")
+                r, _, _ = select.select([self._out, self._err], [], [], left)
+                if self._err in r:
+                    self._drain_stderr()
+                continue
+            if not chunk:
+                self._drain_stderr()
+                raise BridgeError("bridge exited: " + self.stderr_text.decode(errors="replace")[-2000:])
+            if self._rpos:
+                del self._rbuf[:self._rpos]
+                self._rpos = 0
+            self._rbuf += chunk
+
+    def _read_msg(self) -> tuple[int, bytes]:
+        self._fill(4)
+        t, _, n = _HDR.unpack_from(self._rbuf, self._rpos)
+        self._fill(4 + n)
+        p = bytes(self._rbuf[self._rpos + 4:self._rpos + 4 + n])
+        self._rpos += 4 + n
+        if t == ERROR:
+            raise BridgeError("bridge: " + p.decode(errors="replace"))
+        return t, p
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        deadline = None
+        while view:
+            try:
+                n = os.write(self._in, view)
+                view = view[n:]
+                continue
+            except BlockingIOError:
+                pass
+            except BrokenPipeError:
+                self._drain_stderr()
+                raise BridgeError("bridge exited: " + self.stderr_text.decode(errors="replace")[-2000:])
+            if deadline is None:
+                deadline = time.monotonic() + self.timeout
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise BridgeError(f"bridge not reading for {self.timeout} s")
+            select.select([], [self._in], [], left)
+
+    # -- lockstep ----------------------------------------------------------------------
+    def send_tick(self, adc_mv, cycles: int = 16000, uart_in: bytes = b"",
+                  reset_at: int | None = None) -> None:
+        """Queue one tick: `cycles` CPU cycles with ADC0..5 at `adc_mv` millivolts."""
+        if not 0 < cycles <= MAX_TICK_CYCLES:
+            raise ValueError("cycles must be 1..16000000")
+        if uart_in and self.uart_mode != "stream":
+            raise ValueError("uart_in needs uart='stream'")
+        if len(uart_in) > MAX_UART_PER_TICK:
+            raise ValueError(f"at most {MAX_UART_PER_TICK} UART bytes per tick")
+        if reset_at is not None and not 0 <= reset_at < cycles:
+            raise ValueError("reset_at must be within the tick")
+        mv = [min(5000, max(0, int(v))) for v in adc_mv]
+        if len(mv) != N_ADC:
+            raise ValueError("6 ADC values")
+        body = _TICK.pack(cycles, NO_RESET if reset_at is None else reset_at, *mv, len(uart_in))
+        self._write(_HDR.pack(TICK, 0, len(body) + len(uart_in)) + body + bytes(uart_in))
+        self._inflight += 1
+
+    def recv_reply(self) -> TickReply:
+        if not self._inflight:
+            raise BridgeError("no tick in flight")
+        t, p = self._read_msg()
+        if t != TICK_REPLY:
+            raise BridgeError(f"expected TICK_REPLY, got type {t:#x}")
+        self._inflight -= 1
+        if self.log is not None:
+            self.log += p
+        r = parse_tick_reply(p)
+        self.cycle = r.cycle
+        self.ticks += 1
+        if self.ticks % 1024 == 0:
+            self._drain_stderr()       # keep the bridge's stderr pipe from ever filling
+        return r
+
+    def tick(self, adc_mv, cycles: int = 16000, uart_in: bytes = b"",
+             reset_at: int | None = None) -> TickReply:
+        self.send_tick(adc_mv, cycles, uart_in, reset_at)
+        return self.recv_reply()
+
+    def peek(self, addr: int, n: int) -> bytes:
+        """Read n bytes of the MCU's data space (registers, I/O, SRAM) between ticks."""
+        while self._inflight:
+            self.recv_reply()
+        self._write(_HDR.pack(PEEK, 0, 4) + struct.pack("<HH", addr, n))
+        t, p = self._read_msg()
+        if t != PEEK_REPLY:
+            raise BridgeError(f"expected PEEK_REPLY, got type {t:#x}")
+        return p[2:]
+
+    def close(self) -> str:
+        """Stop the bridge (QUIT, then wait); returns its stderr."""
+        if self._closed:
+            return self.stderr_text.decode(errors="replace")
+        self._closed = True
+        try:
+            while self._inflight:
+                self.recv_reply()
+            self._write(_HDR.pack(QUIT, 0, 0))
+            self._read_msg()
+        except (BridgeError, OSError):
+            pass
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=self.timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        os.set_blocking(self._err, True)
+        rest = self.proc.stderr.read() or b""
+        self.stderr_text += rest
+        self.proc.stdout.close()
+        self.proc.stderr.close()
+        return self.stderr_text.decode(errors="replace")
+
+    def __enter__(self) -> "Bridge":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,146 @@
+"""Hobby-servo model: pulse -> target angle, deadband, P+D internal loop clipped by the motor line.
+
+Per joint (experiment.md, "Servo and sensor facts for the simulator"):
+
+- calibration: target = angle_at_min + (pulse - pulse_min_us) * rad_per_us (the servo's own
+  map; `pulse_error_us` shifts it to model a servo that differs from the firmware's calibration);
+- deadband: `deadband_us` is the total width; inside +-deadband_us/2 of pulse error the drive is
+  off (no torque); outside, the error counts from the band's edge, so torque is continuous;
+- loop: tau = k (e - band) - damping qd, with k = stall / (stall_error_us * |rad_per_us|), i.e.
+  the stall torque at `stall_error_us` of pulse error (no datasheet gives it: a description field);
+- motor line: tau clipped to [-stall - (stall/w_nl) qd, stall - (stall/w_nl) qd];
+- no pulses (detached, or a reset in progress): the servo is limp, tau = 0.
+
+Which stall torque / no-load speed: `numbers="study"` takes the study's actuator line
+(`joint.actuator`: 0.55 / 0.96 / 0.96 N m, 5.85 / 3 / 3 rad/s); `numbers="datasheet"` takes the
+servo's datasheet figures at 4.8 V (`joint.servo.datasheet_*`). See experiment.md for why they differ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+NUMBERS = ("study", "datasheet")
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    model: str
+    pulse_min_us: float
+    pulse_max_us: float
+    angle_at_min: float
+    angle_at_max: float
+    deadband_us: float
+    stall_torque: float        # N m
+    no_load_speed: float       # rad/s
+    stall_error_us: float      # pulse error at which the loop demands the stall torque
+    damping: float             # N m s/rad
+    rotor_inertia: float = 0.0  # kg m^2, reflected at the joint
+    pulse_error_us: float = 0.0  # plant-side calibration offset (the firmware does not know it)
+    valid_pulse_us: tuple[float, float] = (400.0, 2700.0)  # shorter/longer pulses are ignored
+
+    @property
+    def rad_per_us(self) -> float:
+        return (self.angle_at_max - self.angle_at_min) / (self.pulse_max_us - self.pulse_min_us)
+
+    @property
+    def stiffness(self) -> float:
+        """N m/rad of the internal loop (outside the deadband)."""
+        return self.stall_torque / (self.stall_error_us * abs(self.rad_per_us))
+
+    def pulse_to_angle(self, pulse_us: float) -> float:
+        return self.angle_at_min + (pulse_us - self.pulse_error_us - self.pulse_min_us) * self.rad_per_us
+
+    def angle_to_pulse(self, angle: float) -> float:
+        return self.pulse_min_us + self.pulse_error_us + (angle - self.angle_at_min) / self.rad_per_us
+
+    @classmethod
+    def from_joint(cls, joint, numbers: str = "study", *, stiffness_scale: float = 1.0,
+                   damping_scale: float = 1.0, **overrides) -> "ServoParams":
+        """From a robot description joint (`joint.servo`, `joint.actuator`)."""
+        if numbers not in NUMBERS:
+            raise ValueError(f"numbers must be one of {NUMBERS}, got {numbers!r}")
+        s = joint.servo
+        if s is None:
+            raise ValueError(f"joint {joint.name!r} has no servo description")
+        if numbers == "study":
+            stall, w_nl = joint.actuator.stall_torque, joint.actuator.no_load_speed
+        else:
+            stall, w_nl = s.datasheet_stall_torque, s.datasheet_no_load_speed
+        if stiffness_scale <= 0 or damping_scale < 0:
+            raise ValueError("stiffness_scale must be > 0 and damping_scale >= 0")
+        p = cls(model=s.model, pulse_min_us=s.pulse_min_us, pulse_max_us=s.pulse_max_us,
+                angle_at_min=s.angle_at_min, angle_at_max=s.angle_at_max,
+                deadband_us=s.deadband_us, stall_torque=stall, no_load_speed=w_nl,
+                stall_error_us=s.stall_error_us / stiffness_scale,
+                damping=s.damping * damping_scale, rotor_inertia=s.rotor_inertia)
+        return replace(p, **overrides) if overrides else p
+
+
+class ServoBank:
+    """The servos of one arm, vectorised over its joints.
+
+    `command(pulse_us, attached)` takes the latest measured pulse per servo; `torque(q, qd)`
+    is the shaft torque the servos apply at that state.
+    """
+
+    def __init__(self, params: list[ServoParams]):
+        self.params = list(params)
+        n = len(self.params)
+        self.n = n
+        a = lambda name: np.array([getattr(p, name) for p in self.params], dtype=float)
+        self.rpu = a("rad_per_us")
+        self.stall = a("stall_torque")
+        self._neg_stall = -self.stall
+        self.slope = self.stall / a("no_load_speed")
+        self.k = a("stiffness")
+        self.c = a("damping")
+        self.band = 0.5 * a("deadband_us") * np.abs(self.rpu)
+        self.rotor_inertia = a("rotor_inertia")
+        self._a0 = a("angle_at_min")
+        self._p0 = a("pulse_min_us") + a("pulse_error_us")
+        self._valid = np.array([p.valid_pulse_us for p in self.params], dtype=float)
+        self.pulse_us = np.full(n, np.nan)     # last accepted pulse per servo
+        self.target = np.zeros(n)
+        self.driving = np.zeros(n, dtype=bool)  # attached and holding a valid pulse
+        self.ever_driven = np.zeros(n, dtype=bool)
+
+    def command(self, pulse_us, attached) -> None:
+        pulse_us = np.asarray(pulse_us, dtype=float)
+        attached = np.asarray(attached, dtype=bool)
+        ok = attached & (pulse_us >= self._valid[:, 0]) & (pulse_us <= self._valid[:, 1])
+        self.pulse_us = np.where(ok, pulse_us, self.pulse_us)
+        self.target = np.where(ok, self._a0 + (pulse_us - self._p0) * self.rpu, self.target)
+        self.driving = attached & ~np.isnan(self.pulse_us)
+        self.ever_driven |= self.driving
+
+    def demand(self, q, qd) -> np.ndarray:
+        """The loop's torque before the motor line (deadband and P+D), N m."""
+        e = self.target - q
+        mag = np.abs(e)
+        mag -= self.band
+        tau = np.copysign(mag, e)
+        tau *= self.k
+        tau -= self.c * qd
+        tau[~(self.driving & (mag > 0.0))] = 0.0
+        return tau
+
+    def limits(self, qd) -> tuple[np.ndarray, np.ndarray]:
+        """The stall-torque / no-load-speed line at shaft speed qd."""
+        s = self.slope * qd
+        return -self.stall - s, self.stall - s
+
+    def torque(self, q, qd) -> np.ndarray:
+        s = self.slope * qd
+        tau = self.demand(q, qd)
+        np.maximum(tau, self._neg_stall - s, out=tau)
+        np.minimum(tau, self.stall - s, out=tau)
+        return tau
+
+    def saturated(self, q, qd) -> np.ndarray:
+        """Per servo: the demand is beyond the motor line (the servo is stalled or slewing)."""
+        lo, hi = self.limits(qd)
+        d = self.demand(q, qd)
+        return self.driving & ((d <= lo) | (d >= hi))

@@ -1,0 +1,34 @@
+"""Fixtures of the simulator tests: the bridge built by its make rule, the test firmware built by avr-gcc."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+FW_SRC = Path(__file__).resolve().parent / "fw" / "hil_testfw.c"
+
+
+@pytest.fixture(scope="session")
+def bridge_exe() -> Path:
+    """build/hil/scout-bridge, made by hil_sim/hil.mk (standalone, so firmware.mk cannot break it)."""
+    if not shutil.which("pkg-config") or subprocess.run(
+            ["pkg-config", "--exists", "simavr"]).returncode != 0:
+        pytest.fail("libsimavr-dev missing: run `make deps` (as root)")
+    subprocess.run(["make", "-s", "-f", "hil_sim/hil.mk", "hil-bridge", "BUILD=build"],
+                   cwd=REPO, check=True)
+    exe = REPO / "build" / "hil" / "scout-bridge"
+    assert exe.exists()
+    return exe
+
+
+@pytest.fixture(scope="session")
+def test_fw(tmp_path_factory) -> Path:
+    """tests/hil/fw/hil_testfw.c compiled for the ATmega2560 into a temporary directory."""
+    if not shutil.which("avr-gcc"):
+        pytest.fail("avr-gcc missing: run `make deps` (as root)")
+    out = tmp_path_factory.mktemp("hilfw") / "hil_testfw.elf"
+    subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DF_CPU=16000000UL", "-Os", "-Wall",
+                    "-Wextra", "-Werror", "-o", str(out), str(FW_SRC)], check=True)
+    return out
