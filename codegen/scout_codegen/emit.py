@@ -23,6 +23,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from . import emit_fixed, emit_table
 from .laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
+from .outputs import c_float
 from .program import Program, op_counts
 
 
@@ -43,6 +44,8 @@ class LawProgram:
     select: list             # state indices that choose the region (nearest point)
     points: list             # the region centres in those coordinates
     table: object            # grid laws: the GridPSALaw whose tables the gain reads, else None
+    helpers_c: str           # helper functions the expressions call (Coulomb tables)
+    helpers_py: str
     nj: int
     nx: int
     name: str
@@ -81,16 +84,84 @@ def _inverse_sym(prog: Program, M: sp.Matrix) -> sp.Matrix:
     return prog.mat(adj * inv_det, symmetric=True)
 
 
-def _coulomb(robot, qd):
-    """b_Coulomb(qd) = sgn(qd) [bd + (bs - bd) exp(-|qd|/eps)], branch-wise (no libm fabs/sign)."""
+# Constant tables live in flash on the AVR (8 KiB of RAM), plain arrays elsewhere.
+C_FLASH = """#ifdef __AVR__
+#include <avr/pgmspace.h>   /* PROGMEM, pgm_read_float, pgm_read_word: tables stay in flash */
+#define SCOUT_TABLE_READ(p) pgm_read_float(p)
+#define SCOUT_TABLE_WORD(p) ((int16_t)pgm_read_word(p))
+#else
+#define PROGMEM
+#define SCOUT_TABLE_READ(p) (*(p))
+#define SCOUT_TABLE_WORD(p) (*(p))
+#endif"""
+
+COULOMB_POINTS = 33        # table over |v| in [0, 8 eps]: linear-interpolation error < 5e-5 N m here
+
+
+def _coulomb_groups(robot) -> list[tuple[float, float, float]]:
+    """Distinct (bd, bs, eps) friction laws of the joints (one table each)."""
     out = []
     for j in range(robot.n):
-        bd, bs, eps = (float(robot.bd[j]), float(robot.bs[j]), float(robot.eps[j]))
-        v = qd[j]
-        pos = sp.Float(bd) + sp.Float(bs - bd) * sp.exp(-v / sp.Float(eps))
-        neg = -sp.Float(bd) - sp.Float(bs - bd) * sp.exp(v / sp.Float(eps))
-        out.append(sp.Piecewise((pos, v > 0), (neg, v < 0), (0, True)))
+        key = (float(robot.bd[j]), float(robot.bs[j]), float(robot.eps[j]))
+        if key not in out:
+            out.append(key)
     return out
+
+
+def _coulomb(robot, qd):
+    """b_Coulomb(qd) = sgn(qd) [bd + (bs - bd) exp(-|qd|/eps)] as a call of the unit's table
+    helper scout_coulomb_k (expf costs ~2 300 cycles on the AVR; the table ~600)."""
+    groups = _coulomb_groups(robot)
+    out = []
+    for j in range(robot.n):
+        key = (float(robot.bd[j]), float(robot.bs[j]), float(robot.eps[j]))
+        out.append(sp.Function(f"scout_coulomb_{groups.index(key)}")(qd[j]))
+    return out
+
+
+def _coulomb_c(robot) -> str:
+    L = []
+    for k, (bd, bs, eps) in enumerate(_coulomb_groups(robot)):
+        vals = [bd + (bs - bd) * np.exp(-i / 4.0) for i in range(COULOMB_POINTS)]
+        L.append(f"""/* sgn(v) [{bd:g} + ({bs - bd:g}) exp(-|v|/{eps:g})]: linear interpolation over |v| in
+ * [0, {8 * eps:g}] (step eps/4); beyond, the exponential is below 3.4e-4 of its amplitude. */
+static const float scout_coulomb_tab{k}[{COULOMB_POINTS}] PROGMEM = {{{", ".join(c_float(v) for v in vals)}}};
+static float scout_coulomb_{k}(float v)
+{{
+    if (v == 0.0F) return 0.0F;
+    const float a = (v > 0.0F ? v : -v) * {c_float(4.0 / eps)};
+    float m;
+    if (a >= {c_float(COULOMB_POINTS - 1)}) {{
+        m = SCOUT_TABLE_READ(&scout_coulomb_tab{k}[{COULOMB_POINTS - 1}]);
+    }} else {{
+        const int i = (int)a;
+        const float m0 = SCOUT_TABLE_READ(&scout_coulomb_tab{k}[i]);
+        m = m0 + (a - (float)i) * (SCOUT_TABLE_READ(&scout_coulomb_tab{k}[i + 1]) - m0);
+    }}
+    return v > 0.0F ? m : -m;
+}}""")
+    return C_FLASH + "\n\n" + "\n".join(L)
+
+
+def _coulomb_py(robot) -> str:
+    L = []
+    for k, (bd, bs, eps) in enumerate(_coulomb_groups(robot)):
+        vals = [float(np.float32(bd + (bs - bd) * np.exp(-i / 4.0))) for i in range(COULOMB_POINTS)]
+        L.append(f"""_COULOMB_TAB{k} = {vals!r}
+
+
+def scout_coulomb_{k}(v):
+    if v == 0.0:
+        return 0.0
+    a = abs(v) * {4.0 / eps!r}
+    if a >= {float(COULOMB_POINTS - 1)!r}:
+        m = _COULOMB_TAB{k}[-1]
+    else:
+        i = int(a)
+        m = _COULOMB_TAB{k}[i] + (a - i) * (_COULOMB_TAB{k}[i + 1] - _COULOMB_TAB{k}[i])
+    return m if v > 0.0 else -m
+""")
+    return "\n".join(L)
 
 
 def _psa_gain(prog: Program, law: PSALaw, Minv, C):
@@ -224,7 +295,8 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
     fric = _coulomb(robot, xd[n:])
     u = [-sum(Gs[j, i] * (xs[i] - xd[i]) for i in range(nx)) + gs[j] + fric[j] for j in range(n)]
     return LawProgram(program=prog, gain=G, g=list(g), u=u, regions=regions, select=select,
-                      points=points, table=table, nj=n, nx=nx, name=law_name, meta=meta)
+                      points=points, table=table, helpers_c=_coulomb_c(robot),
+                      helpers_py=_coulomb_py(robot), nj=n, nx=nx, name=law_name, meta=meta)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -232,7 +304,12 @@ class _CPrinter(C99CodePrinter):
     """float32 C99 with integer powers as products and reciprocals as divisions."""
 
     def __init__(self):
-        super().__init__({"type_aliases": {real: float32}})
+        super().__init__({"type_aliases": {real: float32}, "strict": False})
+
+    def _print_Function(self, e):
+        if e.func.__name__.startswith("scout_coulomb_"):
+            return f"{e.func.__name__}({self._print(e.args[0])})"
+        return super()._print_Function(e)
 
     def _print_Pow(self, e):
         if e.exp.is_Integer and 0 < e.exp <= 4:
@@ -251,7 +328,12 @@ class _CPrinter(C99CodePrinter):
 
 class _PyPrinter(PythonCodePrinter):
     def __init__(self):
-        super().__init__({"standard": "python3", "fully_qualified_modules": True})
+        super().__init__({"standard": "python3", "fully_qualified_modules": True, "strict": False})
+
+    def _print_Function(self, e):
+        if e.func.__name__.startswith("scout_coulomb_"):
+            return f"{e.func.__name__}({self._print(e.args[0])})"
+        return super()._print_Function(e)
 
     def _print_Pow(self, e):
         if e.exp.is_Integer and 0 < e.exp <= 4:
@@ -326,7 +408,9 @@ def _c_fixed(lp: LawProgram, p, head: str, assign: str) -> str:
 {head}
  */
 #include "scout_law.h"
-#include <math.h>   /* cosf, sinf, expf */
+#include <stdint.h>   /* int16_t, int32_t */
+#include <math.h>   /* cosf, sinf */
+{lp.helpers_c}
 {emit_fixed.c_preamble(lp.table)}
 {emit_fixed.c_feedback(lp.table)}
 
@@ -401,7 +485,9 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
 {head}
  */
 #include "scout_law.h"
-#include <math.h>   /* sinf, cosf, sqrtf, expf */
+#include <stdint.h>   /* int16_t (table reads) */
+#include <math.h>   /* sinf, cosf, sqrtf */
+{lp.helpers_c}
 {preamble}
 /* The gain and the arm's gravity torques at state x: the one program both entry points run. */
 static void scout_law_eval(const float x[SCOUT_LAW_NX], float G[SCOUT_LAW_NJ][SCOUT_LAW_NX],
@@ -444,6 +530,7 @@ import math
 
 NJ, NX, NAME = {nj}, {nx}, {lp.name!r}
 {emit_fixed.py_mirror(lp.table)}
+{lp.helpers_py}
 
 def gravity(x):
 {assign}
@@ -483,6 +570,7 @@ import math
 
 NJ, NX, NAME = {nj}, {nx}, {lp.name!r}
 {emit_table.py_preamble(lp.table) if lp.table else ""}
+{lp.helpers_py}
 
 def evaluate(x):
     """(G, gq): the gain and the arm's gravity torques at state x."""
@@ -504,12 +592,8 @@ def robot_header(robot, digest: str) -> str:
     """Calibration and limits the firmware needs, from the same description (scout_robot.h)."""
     js = robot.joints
 
-    def cfloat(v: float) -> str:
-        s = f"{v:.8g}"
-        return (s if any(ch in s for ch in ".en") else s + ".0") + "F"
-
     def arr(vals, fmt=None):
-        return "{" + ", ".join(fmt.format(v) if fmt else cfloat(v) for v in vals) + "}"
+        return "{" + ", ".join(fmt.format(v) if fmt else c_float(v) for v in vals) + "}"
 
     if any(j.servo is None or j.pot is None for j in js):
         raise ValueError(f"{robot.name}: every joint needs servo and pot calibration for the firmware")

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .outputs import c_float as _f
+
 AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
 E_POS_RANGE = 0.5               # rad, tracking-error range of the Q15 encoding
 VEL_RANGE = 8.0                 # rad/s: velocities and velocity errors (above no-load speeds)
@@ -41,9 +43,6 @@ def quantise(law):
     return beta, lam, r, rho
 
 
-def _f(v: float) -> str:
-    s = f"{float(v):.9g}"
-    return (s if any(c in s for c in ".en") else s + ".0") + "F"
 
 
 def c_preamble(law) -> str:
@@ -57,16 +56,7 @@ def c_preamble(law) -> str:
         body = ",\n".join("  {" + ", ".join(str(int(v)) for v in row) + "}" for row in part)
         arrays.append(f"static const int16_t scout_law_b{c0 // chunk}[{len(part)}][{per}] PROGMEM = {{\n{body}\n}};")
         index.append(f"&scout_law_b{c0 // chunk}[0][0]")
-    return f"""#include <stdint.h>   /* int16_t, int32_t */
-#ifdef __AVR__
-#include <avr/pgmspace.h>   /* PROGMEM, pgm_read_word: the tables stay in flash */
-#define SCOUT_TABLE_WORD(p) ((int16_t)pgm_read_word(p))
-#else
-#define PROGMEM
-#define SCOUT_TABLE_WORD(p) (*(p))
-#endif
-
-/* Q15 bilinear-form tables of the feedback, {nodes} nodes x {per} coefficients [j][m][i],
+    return f"""/* Q15 bilinear-form tables of the feedback, {nodes} nodes x {per} coefficients [j][m][i],
  * {beta.nbytes} bytes, in chunks of {chunk} nodes (avr-gcc objects stay below 32 KiB). */
 {chr(10).join(arrays)}
 static const int16_t *const scout_law_chunks[{len(index)}] = {{{", ".join(index)}}};
@@ -77,12 +67,12 @@ static const float scout_law_lambda[SCOUT_LAW_NJ] = {{{", ".join(_f(v * 2.0 ** -
 static const float scout_law_inv_r[SCOUT_LAW_NM] = {{{", ".join(_f(32767 / v) for v in r)}}};
 static const float scout_law_inv_rho[SCOUT_LAW_NX] = {{{", ".join(_f(32767 / v) for v in rho)}}};
 
-/* v (already in Q15 units) rounded to nearest and clamped to int16's symmetric range */
+/* v (already in Q15 units) truncated toward zero, clamped to int16's symmetric range */
 static int16_t scout_q15(float v)
 {{
-    if (v > 32767.0F) return 32767;
-    if (v < -32767.0F) return -32767;
-    return (int16_t)(v >= 0.0F ? v + 0.5F : v - 0.5F);
+    if (!(v < 32767.0F)) return 32767;      /* also catches NaN: saturate, never UB */
+    if (!(v > -32767.0F)) return -32767;
+    return (int16_t)v;
 }}
 """
 
@@ -154,11 +144,11 @@ NM = {len(r)}
 
 
 def _q15(v):
-    if v > 32767.0:
+    if not v < 32767.0:
         return 32767
-    if v < -32767.0:
+    if not v > -32767.0:
         return -32767
-    return int(v + 0.5) if v >= 0.0 else -int(-v + 0.5)
+    return int(v)
 
 
 def feedback(x, e):

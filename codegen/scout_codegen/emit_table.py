@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .outputs import c_float as _f
+
 AVR_NEAR_FLASH = 64 * 1024
 
 
@@ -19,9 +21,6 @@ def _table(law, dtype=np.float32) -> np.ndarray:
     return np.asarray(rows, dtype=dtype)
 
 
-def _f(v: float) -> str:
-    s = f"{float(v):.9g}"
-    return (s if any(c in s for c in ".en") else s + ".0") + "F"
 
 
 def c_preamble(law) -> str:
@@ -38,15 +37,7 @@ def c_preamble(law) -> str:
         what = "G0" if m == 0 else f"coefficient of z[{m - 1}]"
         arrays.append(f"/* {what} */\nstatic const float scout_law_t{m}[{nodes}][{nk}] PROGMEM = {{\n{body}\n}};")
     index = ", ".join(f"&scout_law_t{m}[0][0]" for m in range(nm))
-    return f"""#ifdef __AVR__
-#include <avr/pgmspace.h>   /* PROGMEM, pgm_read_float: the table stays in flash */
-#define SCOUT_TABLE_READ(p) pgm_read_float(p)
-#else
-#define PROGMEM
-#define SCOUT_TABLE_READ(p) (*(p))
-#endif
-
-/* Gain tables: {nodes} nodes ({dims} grid, spacing {law.h:g} rad over x[{'], x['.join(map(str, law.select))}]),
+    return f"""/* Gain tables: {nodes} nodes ({dims} grid, spacing {law.h:g} rad over x[{'], x['.join(map(str, law.select))}]),
  * per node G0 and the coefficient of each z_m, row-major {law.n} x {law.nx}: {T.nbytes} bytes in all. */
 {chr(10).join(arrays)}
 static const float *const scout_law_tables[{nm}] = {{{index}}};

@@ -129,10 +129,19 @@ def compute_loads(plans, traj, times, obj: RigidObject, load_task: str, ik_task:
     return Loads(task=load_task, total=total, shares=shares, internal=internal, u_ff=u_ff)
 
 
-def desired_states(plan: ArmPlan, loads: Loads | None, i: int, dt: float) -> np.ndarray:
+def desired_states(plan: ArmPlan, loads: Loads | None, i: int, dt: float,
+                   flex_reference: str = "deflection") -> np.ndarray:
+    """x_des at every sample. Flexible joints: flex_reference 'deflection' (theta_des carries
+    the spring deflection of the desired link torque, see the module doc) or 'link' (theta_des =
+    q_des: the rotor is asked to follow the link's angle, the spring's deflection left to
+    the feedback)."""
     r = plan.robot
     if r.flexible is None:
         return np.hstack([plan.q, plan.qd])
+    if flex_reference == "link":
+        return np.hstack([plan.q, plan.q, plan.qd, plan.qd])
+    if flex_reference != "deflection":
+        raise ValueError(f"unknown flex_reference {flex_reference!r} (deflection | link)")
     k_s = np.asarray(r.flexible.stiffness)
     tau = np.array([r.inverse_dynamics(plan.q[k], plan.qd[k], plan.qdd[k])
                     - (0.0 if loads is None else r.jacobian(plan.q[k]).T @ loads.wrench6(k, i))
@@ -279,7 +288,8 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
                   bases=None, q0s=None, angle_offsets=None, ik_task: str = "position",
                   load_task: str | None = None, Qbars=None, share: str = "old", dt: float = 1e-3,
                   gain_period: float | None = None, duration: float | None = None,
-                  expansion: str = "middle", initial_errors=None) -> MultiRun:
+                  expansion: str = "middle", initial_errors=None,
+                  flex_reference: str = "deflection") -> MultiRun:
     """m arms on one object trajectory. robots: one Robot per arm (payload: what its own model
     carries; 0 when the object is `obj`); law: a name for every arm or a list of Law objects;
     obj: a RigidObject (None: no object); bases, q0s (IK seeds), angle_offsets: per arm;
@@ -301,7 +311,7 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
     if obj is not None:
         loads = compute_loads(plans, traj, ts_traj, obj, load_task, ik_task, Qbars, share)
     for i, p in enumerate(plans):
-        p.x_des = desired_states(p, loads, i, dt)
+        p.x_des = desired_states(p, loads, i, dt, flex_reference)
 
     every = 1 if gain_period is None else max(1, int(round(gain_period / dt)))
     uniform = structure == "uniform"

@@ -17,6 +17,7 @@ LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4", "psa1g40", "psa1g40q"]
 # The fixed-point unit quantises its tables and activations to Q15: it is held to the float law
 # within the encoding's resolution, and its Python mirror to the C unit.
 TOL = {"psa1g40q": 2e-3}
+COULOMB_TABLE_ERROR = 6e-5     # N m: the units' Stribeck table (emit.COULOMB_POINTS) vs exp
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +79,8 @@ def test_python_emission_matches_numeric_law(scout, emitted, name):
     rtol = TOL.get(name, 1e-9)
     for x, xd in zip(X, XD):
         ref = law.control(x, xd)
-        assert np.max(np.abs(np.array(mod.control(list(x), list(xd))) - ref)) <= rtol * np.max(np.abs(ref)) + 1e-11
+        assert np.max(np.abs(np.array(mod.control(list(x), list(xd))) - ref)) <= \
+            rtol * np.max(np.abs(ref)) + COULOMB_TABLE_ERROR
         Gref = law.gain(x)
         assert np.max(np.abs(np.array(mod.gain(list(x))) - Gref)) <= rtol * np.max(np.abs(Gref)) + 1e-11
 
@@ -105,3 +107,15 @@ def test_avr_build_of_emitted_law(emitted, tmp_path):
     out = subprocess.run(["avr-size", str(obj)], capture_output=True, text=True, check=True).stdout
     text = int(out.splitlines()[1].split()[0])
     assert 0 < text < 64 * 1024      # fits the ATmega2560's flash with room for the firmware
+
+
+def test_coulomb_table_against_the_friction_law(scout, emitted):
+    lp, d = emitted["psa1"]
+    spec = importlib.util.spec_from_file_location("law_coulomb", d / "law.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    v = np.linspace(-1.0, 1.0, 20001)
+    ref = scout.friction_coulomb(np.column_stack([v, v, v]))[:, 0]
+    got = np.array([mod.scout_coulomb_0(x) for x in v])
+    assert np.max(np.abs(got - ref)) < COULOMB_TABLE_ERROR
+    assert mod.scout_coulomb_0(0.0) == 0.0 and mod.scout_coulomb_0(0.3) > 0 > mod.scout_coulomb_0(-0.3)
