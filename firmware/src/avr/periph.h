@@ -1,0 +1,21 @@
+/* Start-up and main-loop entry points of the AVR peripheral drivers (used by main.c only). */
+#ifndef SCOUT_AVR_PERIPH_H
+#define SCOUT_AVR_PERIPH_H
+
+#include <stdint.h> /* fixed-width integers */
+
+void gpio_init(void);      /* gpio.c: markers, LED */
+void systick_init(void);   /* systick.c: Timer0, 1 kHz millisecond clock */
+void cycles_init(void);    /* cycles.c: Timer1, CPU cycle counter */
+void uart_init(void);      /* uart.c: UART0 */
+int16_t uart_getc(void);   /* uart.c: next received byte, or -1 */
+uint8_t uart_rx_pending(void);
+void adc_init(void);       /* adc.c: free-running potentiometer sampling */
+void servo_pwm_init(void); /* servo_pwm.c: Timer4 / Timer5, all channels detached */
+void servo_pwm_quiesce(void); /* servo_pwm.c: outputs off between two frames' pulses */
+uint8_t reset_cause(void); /* watchdog.c: MCUSR captured at start-up */
+void watchdog_start(void); /* watchdog.c */
+void watchdog_kick(void);  /* watchdog.c */
+void stack_scan_step(void); /* stack.c: a slice of the high-water scan */
+
+#endif

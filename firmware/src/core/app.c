@@ -1,0 +1,561 @@
+/* The firmware's behaviour: run states, commands, upload, parameters, safety, scheduling. */
+#include <string.h>    /* memset, memcpy */
+#include "app.h"       /* declarations, ST_*, RESET_* */
+#include "hal.h"       /* hal_* */
+#include "link.h"      /* link_* senders, link_event_t */
+#include "control.h"   /* control_* */
+#include "upload.h"    /* upload_* */
+#include "params.h"    /* params_*, P_* */
+#include "scout_law.h" /* generated: SCOUT_LAW_NAME */
+
+/* SCOUT_CMD and SCOUT_CMD_RESULT values. */
+enum { CMD_START = 1, CMD_STOP, CMD_HOLD, CMD_RESUME, CMD_ATTACH, CMD_DETACH, CMD_PARAM_RESET,
+       CMD_RESET_STATS, CMD_REBOOT };
+enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY, CR_FAR };
+
+/* SCOUT_FLAGS bits. */
+#define FL_ATTACHED 0x0001u
+#define FL_TRAJ_LOADED 0x0002u
+#define FL_UPLOAD 0x0004u
+#define FL_LINK_LOST 0x0008u
+#define FL_HOLD_LINK 0x0010u
+#define FL_CLAMPED 0x0020u
+#define FL_OVERRUN 0x0040u
+#define FL_PARAM_DEFAULTS 0x0080u
+#define FL_EEPROM_BUSY 0x0100u
+#define FL_WARM_RESUME 0x0200u
+#define FL_SPEED_SAT 0x0400u
+#define FL_ADC_STALE 0x0800u
+
+#define SEV_CRITICAL 2u /* MAV_SEVERITY_CRITICAL */
+#define SEV_INFO 6u     /* MAV_SEVERITY_INFO */
+#define TELEM_RESERVE 48u /* transmit room kept free of telemetry for requests and acks */
+#define REBOOT_DELAY_MS 50u /* lets the ACK leave before the watchdog reset */
+
+static struct {
+    float pv[P_COUNT];      /* parameter values */
+    control_cfg_t cfg;      /* derived from pv */
+    control_state_t ctl;
+    traj_t bank[2];         /* loaded trajectory and upload staging */
+    upload_t up;
+    uint8_t active, loaded; /* bank of the loaded trajectory; whether one is */
+    uint8_t state, reset_cause, param_status;
+    uint8_t hold_by_link, warm, adc_stale, saving, reboot;
+    uint8_t host_seen, up_sys, up_comp;
+    uint8_t param_stream;   /* next parameter of a PARAM_REQUEST_LIST, P_COUNT = none */
+    uint8_t cmd_cached, last_cmd, last_result;
+    uint16_t last_nonce, overruns, link_losses, adc_count;
+    uint32_t last_host_hb, next_due, t0, hold_at, reboot_at;
+    uint32_t update_ms, traj_ms, last_telem, next_hb;
+    uint32_t cycles_last, cycles_max, updates;
+} app;
+
+static uint8_t link_alive(uint32_t now)
+{
+    return app.host_seen && (uint32_t)(now - app.last_host_hb) <= (uint32_t)app.pv[P_HB_TIMEOUT_MS];
+}
+
+static uint8_t running(void)
+{
+    return app.state == ST_RUNNING || app.state == ST_DONE;
+}
+
+/* Every joint within START_TOL_RAD of waypoint 0 (0 = no check): START cannot lunge. */
+static uint8_t near_start(const traj_t *t)
+{
+    float tol = app.pv[P_START_TOL], d;
+    uint8_t c;
+    if (tol <= 0.0f)
+        return 1;
+    for (c = 0; c < SCOUT_CH; c++) {
+        d = app.ctl.est[c].q - (float)t->wp[0].q[c] * (1.0f / Q_UNITS_PER_RAD);
+        if (d > tol || d < -tol)
+            return 0;
+    }
+    return 1;
+}
+
+static void freeze_all(void)
+{
+    uint8_t c;
+    for (c = 0; c < SCOUT_CH; c++)
+        hal_servo_hold(c);
+}
+
+static void attach_measured(void)
+{
+    uint8_t c;
+    for (c = 0; c < SCOUT_CH; c++)
+        hal_servo_attach(c, control_measured_ticks(&app.ctl, &app.cfg, c));
+}
+
+static void detach_all(void)
+{
+    uint8_t c;
+    for (c = 0; c < SCOUT_CH; c++)
+        hal_servo_detach(c);
+}
+
+static uint16_t flags_now(uint32_t now)
+{
+    uint16_t f = 0;
+    if (hal_servo_attached())
+        f |= FL_ATTACHED;
+    if (app.loaded)
+        f |= FL_TRAJ_LOADED;
+    if (upload_active(&app.up))
+        f |= FL_UPLOAD;
+    if (!link_alive(now))
+        f |= FL_LINK_LOST;
+    if (app.state == ST_HOLD && app.hold_by_link)
+        f |= FL_HOLD_LINK;
+    if (app.ctl.flags & CTL_CLAMPED)
+        f |= FL_CLAMPED;
+    if (app.overruns)
+        f |= FL_OVERRUN;
+    if (app.param_status != PS_LOADED)
+        f |= FL_PARAM_DEFAULTS;
+    if (app.saving)
+        f |= FL_EEPROM_BUSY;
+    if (app.warm)
+        f |= FL_WARM_RESUME;
+    if (app.ctl.flags & CTL_SPEED_SAT)
+        f |= FL_SPEED_SAT;
+    if (app.adc_stale)
+        f |= FL_ADC_STALE;
+    return f;
+}
+
+static void apply_params(void)
+{
+    control_configure(&app.cfg, app.pv);
+    link_set_sysid((uint8_t)app.pv[P_SYSID]);
+}
+
+void app_init(uint8_t reset_cause)
+{
+    memset(&app, 0, sizeof app);
+    app.reset_cause = reset_cause;
+    app.param_status = params_load(app.pv);
+    if (app.param_status != PS_LOADED)
+        params_defaults(app.pv);
+    link_init((uint8_t)app.pv[P_SYSID]);
+    apply_params();
+    control_reset(&app.ctl);
+    upload_init(&app.up);
+    app.state = ST_BOOT;
+    app.param_stream = P_COUNT;
+    app.next_hb = hal_millis();
+}
+
+uint8_t app_state(void)
+{
+    return app.state;
+}
+
+/* ---- boot: first potentiometer window, then hold without a jump ---- */
+
+static void boot_finish(uint32_t now)
+{
+    uint16_t sums[SCOUT_CH], ticks[SCOUT_CH], count;
+    uint8_t warm = (app.reset_cause & (RESET_POWER_ON | RESET_BROWN_OUT)) == 0 &&
+                   (app.reset_cause & (RESET_WATCHDOG | RESET_EXTERNAL)) != 0;
+    uint8_t mask, c;
+
+    if (!hal_adc_read(sums, &count))
+        return;
+    app.adc_count = count;
+    control_measure(&app.ctl, &app.cfg, sums);
+    mask = hal_servo_resume_record(ticks);
+    if (warm && mask) {
+        for (c = 0; c < SCOUT_CH; c++)
+            if (mask & (1u << c))
+                hal_servo_attach(c, ticks[c]); /* exactly the pulse before the reset */
+        app.warm = 1;
+        app.state = ST_IDLE;
+    } else if (app.pv[P_BOOT_HOLD] != 0.0f) {
+        attach_measured();
+        app.state = ST_IDLE;
+    } else {
+        app.state = ST_DETACHED;
+    }
+    app.next_due = now + 1u; /* a fresh tick: the update runs in the next loop pass */
+}
+
+/* ---- commands ---- */
+
+static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
+{
+    switch (cmd) {
+    case CMD_START:
+        if (app.state == ST_BOOT || app.state == ST_RUNNING)
+            return CR_STATE;
+        if (upload_active(&app.up))
+            return CR_BUSY;
+        if (!app.loaded)
+            return CR_NO_TRAJ;
+        if (traj_id != app.bank[app.active].id)
+            return CR_TRAJ_ID;
+        if (!link_alive(now))
+            return CR_LINK;
+        if (!near_start(&app.bank[app.active]))
+            return CR_FAR;
+        if (app.state == ST_DETACHED)
+            attach_measured();
+        app.t0 = now;
+        app.ctl.seg = 0;
+        app.hold_by_link = 0;
+        app.state = ST_RUNNING;
+        app.next_due = now;
+        return CR_OK;
+    case CMD_STOP:
+        if (app.state == ST_BOOT)
+            return CR_STATE;
+        if (running() || app.state == ST_HOLD) {
+            freeze_all();
+            app.state = ST_IDLE;
+        }
+        return CR_OK;
+    case CMD_HOLD:
+        if (app.state == ST_BOOT)
+            return CR_STATE;
+        if (running()) {
+            freeze_all();
+            app.hold_at = now;
+            app.hold_by_link = 0;
+            app.state = ST_HOLD;
+        } else if (app.state == ST_DETACHED) {
+            attach_measured();
+            app.state = ST_IDLE;
+        }
+        return CR_OK;
+    case CMD_RESUME:
+        if (app.state == ST_RUNNING)
+            return CR_OK;
+        if (app.state != ST_HOLD)
+            return CR_STATE;
+        if (upload_active(&app.up))
+            return CR_BUSY;
+        if (!link_alive(now))
+            return CR_LINK;
+        app.t0 += now - app.hold_at;
+        app.hold_by_link = 0;
+        app.state = ST_RUNNING;
+        app.next_due = now;
+        return CR_OK;
+    case CMD_ATTACH:
+        if (app.state == ST_BOOT)
+            return CR_STATE;
+        if (app.state == ST_DETACHED) {
+            attach_measured();
+            app.state = ST_IDLE;
+        }
+        return CR_OK;
+    case CMD_DETACH:
+        if (app.state == ST_BOOT || app.state == ST_RUNNING)
+            return CR_STATE;
+        detach_all();
+        app.state = ST_DETACHED;
+        return CR_OK;
+    case CMD_PARAM_RESET:
+        if (app.state == ST_RUNNING || app.state == ST_HOLD)
+            return CR_STATE;
+        params_defaults(app.pv);
+        apply_params();
+        params_save_begin(app.pv);
+        app.saving = 1;
+        return CR_OK;
+    case CMD_RESET_STATS:
+        app.cycles_max = 0;
+        app.overruns = 0;
+        app.link_losses = 0;
+        app.up.ignored = 0;
+        memset(&link_stats, 0, sizeof link_stats);
+        return CR_OK;
+    case CMD_REBOOT:
+        if (app.state == ST_RUNNING)
+            return CR_STATE;
+        app.reboot = 1;
+        app.reboot_at = now + REBOOT_DELAY_MS;
+        return CR_OK;
+    default:
+        return CR_UNKNOWN;
+    }
+}
+
+static void on_command(const link_event_t *ev, uint32_t now)
+{
+    uint8_t cmd = ev->u.cmd.command;
+    /* A repeated (command, nonce) is a retry whose ACK was lost: answer, do not redo. */
+    if (!(app.cmd_cached && cmd == app.last_cmd && ev->u.cmd.nonce == app.last_nonce)) {
+        app.last_result = command(cmd, ev->u.cmd.traj_id, now);
+        app.last_cmd = cmd;
+        app.last_nonce = ev->u.cmd.nonce;
+        app.cmd_cached = 1;
+    }
+    link_send_command_ack(ev->sysid, ev->compid, cmd, ev->u.cmd.nonce, app.last_result, app.state);
+}
+
+/* ---- trajectory upload ---- */
+
+static void send_upload(const upload_out_t *out)
+{
+    uint8_t i;
+    for (i = 0; i < out->n; i++) {
+        const upload_msg_t *m = &out->m[i];
+        if (m->kind == UP_SEND_REQUEST)
+            link_send_traj_request(app.up_sys, app.up_comp, m->id, m->seq);
+        else
+            link_send_traj_ack(app.up_sys, app.up_comp, m->id, m->result, m->seq, m->joint, m->crc);
+    }
+}
+
+static void on_count(const link_event_t *ev, uint32_t now)
+{
+    upload_out_t out;
+    app.up_sys = ev->sysid;
+    app.up_comp = ev->compid;
+    upload_on_count(&app.up, &app.bank[app.active ^ 1u], ev->u.count.id, ev->u.count.count,
+                    ev->u.count.ff_scale, app.state == ST_RUNNING, now, &out);
+    send_upload(&out);
+}
+
+static void on_item(const link_event_t *ev, uint32_t now)
+{
+    upload_out_t out;
+    app.up_sys = ev->sysid;
+    app.up_comp = ev->compid;
+    if (upload_on_item(&app.up, &app.bank[app.active ^ 1u], &app.cfg.lim, ev->u.item.id,
+                       ev->u.item.seq, &ev->u.item.wp, now, &out)) {
+        app.active ^= 1u; /* the atomic replace: one index flip */
+        app.loaded = 1;
+        if (app.state == ST_HOLD || app.state == ST_DONE) {
+            freeze_all(); /* the old run cannot continue on a new trajectory */
+            app.state = ST_IDLE;
+        }
+    }
+    send_upload(&out);
+}
+
+/* ---- parameters ---- */
+
+static void send_param(uint8_t idx)
+{
+    char name[PARAM_NAME_LEN + 1];
+    params_name(idx, name);
+    link_send_param_value(name, app.pv[idx], P_COUNT, idx);
+}
+
+static void on_param(const link_event_t *ev)
+{
+    int16_t idx = ev->kind == EV_PARAM_READ && ev->u.param.index >= 0 ? ev->u.param.index
+                                                                      : params_find(ev->u.param.id);
+    if (idx < 0 || idx >= P_COUNT) {
+        link_stats.rx_ignored++;
+        return;
+    }
+    if (ev->kind == EV_PARAM_SET && app.state != ST_RUNNING && app.state != ST_HOLD &&
+        params_set(app.pv, (uint8_t)idx, ev->u.param.value)) {
+        apply_params();
+        params_save_begin(app.pv);
+        app.saving = 1;
+    }
+    send_param((uint8_t)idx); /* the value now in force: new, or unchanged when refused */
+}
+
+void app_rx_byte(uint8_t c)
+{
+    link_event_t ev;
+    uint32_t now;
+    if (!link_rx_byte(c, &ev))
+        return;
+    now = hal_millis();
+    switch (ev.kind) {
+    case EV_HEARTBEAT:
+        app.host_seen = 1;
+        app.last_host_hb = now;
+        break;
+    case EV_COMMAND:
+        on_command(&ev, now);
+        break;
+    case EV_TRAJ_COUNT:
+        on_count(&ev, now);
+        break;
+    case EV_TRAJ_ITEM:
+        on_item(&ev, now);
+        break;
+    case EV_PARAM_SET:
+    case EV_PARAM_READ:
+        on_param(&ev);
+        break;
+    case EV_PARAM_LIST:
+        app.param_stream = 0;
+        break;
+    default:
+        break;
+    }
+}
+
+/* ---- the control update ---- */
+
+static int16_t sat16(float x)
+{
+    if (!(x == x))
+        return 0;
+    if (x >= 32767.0f)
+        return 32767;
+    if (x <= -32767.0f)
+        return -32767;
+    return (int16_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
+}
+
+static void send_telemetry(void)
+{
+    link_telemetry_t t;
+    uint8_t c;
+    if (hal_uart_tx_space() < LINK_TELEMETRY_FRAME + TELEM_RESERVE) {
+        link_stats.tx_dropped++;
+        return;
+    }
+    t.time_boot_ms = app.update_ms;
+    t.traj_time_ms = (running() || app.state == ST_HOLD) ? app.traj_ms : 0;
+    t.cycles = app.cycles_last;
+    t.flags = flags_now(app.update_ms);
+    t.state = app.state;
+    t.wp_index = app.ctl.seg;
+    for (c = 0; c < SCOUT_CH; c++) {
+        t.q[c] = sat16(app.ctl.est[c].q * Q_UNITS_PER_RAD);
+        t.qd[c] = sat16(app.ctl.est[c].qd * QD_UNITS_PER_RAD_S);
+        t.q_des[c] = sat16(app.ctl.q_des[c] * Q_UNITS_PER_RAD);
+        t.u[c] = app.ctl.u_mnm[c];
+        t.pulse[c] = hal_servo_pulse(c);
+        t.pulse_target[c] = hal_servo_target(c);
+        t.speed[c] = app.ctl.speed[c];
+    }
+    link_send_telemetry(&t);
+}
+
+uint8_t app_control_due(void)
+{
+    return app.state != ST_BOOT && (int32_t)(hal_millis() - app.next_due) >= 0;
+}
+
+void app_control_update(void)
+{
+    uint16_t sums[SCOUT_CH], count;
+    uint32_t now = hal_millis(), c0, late, period = app.cfg.period_ms;
+    uint8_t c, attached;
+
+    /* Schedule: update k is due at first + k * period; a late start is an overrun, and whole
+       periods missed are skipped (each counted) so the phase is kept. */
+    late = now - app.next_due;
+    if (late >= 1u)
+        app.overruns++;
+    if (late >= period) {
+        app.overruns = (uint16_t)(app.overruns + late / period);
+        app.next_due += (late / period) * period;
+    }
+    app.next_due += period;
+    app.update_ms = now;
+
+    hal_marker_update(1);
+    c0 = hal_cycles();
+    hal_adc_read(sums, &count);
+    app.adc_stale = count == app.adc_count;
+    app.adc_count = count;
+    control_measure(&app.ctl, &app.cfg, sums);
+    if (running()) {
+        const traj_t *t = &app.bank[app.active];
+        app.traj_ms = now - app.t0;
+        control_run(&app.ctl, &app.cfg, t, app.traj_ms);
+        attached = hal_servo_attached();
+        for (c = 0; c < SCOUT_CH; c++)
+            if (attached & (1u << c))
+                hal_servo_command(c, app.ctl.target[c], app.ctl.speed[c]);
+        if (app.state == ST_RUNNING && app.traj_ms >= traj_end_ms(t))
+            app.state = ST_DONE;
+    }
+    hal_marker_update(0);
+    app.cycles_last = hal_cycles() - c0;
+    if (app.cycles_last > app.cycles_max)
+        app.cycles_max = app.cycles_last;
+    app.updates++;
+
+    if (app.pv[P_TELEM_HZ] > 0.0f &&
+        (uint32_t)(now - app.last_telem) >= (uint32_t)(1000u / (uint16_t)app.pv[P_TELEM_HZ])) {
+        app.last_telem = now;
+        send_telemetry();
+    }
+}
+
+/* ---- housekeeping ---- */
+
+static void send_status(uint32_t now)
+{
+    link_status_t s;
+    uint8_t i;
+    static const char CORE_FLASH law_name[] = SCOUT_LAW_NAME;
+    s.time_boot_ms = now;
+    s.state = app.state;
+    s.flags = flags_now(now);
+    s.reset_cause = app.reset_cause;
+    s.param_status = app.param_status;
+    s.traj_id = app.loaded ? app.bank[app.active].id : 0;
+    s.traj_count = app.loaded ? app.bank[app.active].count : 0;
+    s.period_ms = app.cfg.period_ms;
+    s.cycles_max = app.cycles_max;
+    s.updates = app.updates;
+    s.overruns = app.overruns;
+    s.rx_overflow = hal_uart_rx_overflow();
+    s.link_losses = app.link_losses;
+    s.stack_free = hal_stack_free();
+    s.ram_static = hal_ram_static();
+    memset(s.law, 0, sizeof s.law);
+    for (i = 0; i < sizeof s.law && i + 1u < sizeof law_name; i++)
+        hal_flash_read(&s.law[i], &law_name[i], 1);
+    link_send_status(&s);
+}
+
+void app_poll(void)
+{
+    uint32_t now = hal_millis();
+    upload_out_t out;
+    uint8_t n;
+
+    if (app.state == ST_BOOT)
+        boot_finish(now);
+
+    upload_poll(&app.up, now, &out);
+    send_upload(&out);
+
+    if (running() && !link_alive(now)) {
+        freeze_all();
+        app.hold_at = now;
+        app.hold_by_link = 1;
+        app.state = ST_HOLD;
+        app.link_losses++;
+        link_send_text(SEV_CRITICAL, "Scout: host heartbeat lost, holding");
+        send_status(now);
+    }
+
+    if ((int32_t)(now - app.next_hb) >= 0) {
+        app.next_hb += 1000u;
+        if ((int32_t)(now - app.next_hb) >= 0)
+            app.next_hb = now + 1000u;
+        link_send_heartbeat(app.state, hal_servo_attached() != 0,
+                            app.state == ST_HOLD && app.hold_by_link);
+        send_status(now);
+        hal_led((uint8_t)(now / 1000u) & 1u);
+    }
+
+    for (n = 0; n < 4 && app.param_stream < P_COUNT &&
+                hal_uart_tx_space() >= LINK_PARAM_VALUE_FRAME + TELEM_RESERVE;
+         n++)
+        send_param(app.param_stream++);
+
+    if (app.saving)
+        app.saving = params_save_poll(app.pv);
+
+    if (app.reboot && (int32_t)(now - app.reboot_at) >= 0)
+        hal_reboot();
+}

@@ -1,0 +1,23 @@
+/* The firmware's behaviour: run states, commands, upload, parameters, safety, scheduling. */
+#ifndef SCOUT_CORE_APP_H
+#define SCOUT_CORE_APP_H
+
+#include <stdint.h> /* fixed-width integers */
+
+/* SCOUT_STATE values. */
+enum { ST_BOOT = 0, ST_DETACHED, ST_IDLE, ST_RUNNING, ST_HOLD, ST_DONE };
+
+/* MCUSR bits as reported in SCOUT_STATUS.reset_cause. */
+#define RESET_POWER_ON 0x01u
+#define RESET_EXTERNAL 0x02u
+#define RESET_BROWN_OUT 0x04u
+#define RESET_WATCHDOG 0x08u
+
+void app_init(uint8_t reset_cause);
+void app_rx_byte(uint8_t c);      /* one byte from the UART */
+uint8_t app_control_due(void);    /* the next control update's time has come */
+void app_control_update(void);    /* one control update (markers, cycles, telemetry) */
+void app_poll(void);              /* everything else: boot, timeouts, heartbeat, EEPROM */
+uint8_t app_state(void);
+
+#endif

@@ -1,0 +1,251 @@
+/* MAVLink adaptor: frames in -> plain events, values -> frames out (the only MAVLink user). */
+#include <string.h> /* memcpy, memset */
+#include "link.h"   /* declarations */
+#include "hal.h"    /* hal_uart_write, hal_uart_tx_space, hal_flash_read, CORE_FLASH */
+
+/* One channel, one receive buffer sized for the largest message we accept (SETUP_SIGNING, 42 B,
+   for later signing support); longer frames are dropped and counted. Helpers static inline, so
+   unused ones cost nothing. Signing is compiled out until keys are provisioned (issue 8). */
+#define MAVLINK_COMM_NUM_BUFFERS 1
+#define MAVLINK_MAX_PAYLOAD_LEN 48
+#define MAVLINK_HELPER static inline
+#define MAVLINK_USE_CONVENIENCE_FUNCTIONS
+#define MAVLINK_NO_SIGN_PACKET
+#define MAVLINK_NO_SIGNATURE_CHECK
+#define MAVLINK_GET_CHANNEL_STATUS   /* ours below: one status shared by receive and transmit */
+#define MAVLINK_GET_MSG_ENTRY        /* ours below: the CRC table lives in flash */
+#define MAVLINK_START_UART_SEND(chan, len) tx_start(len)
+#define MAVLINK_SEND_UART_BYTES(chan, buf, len) tx_bytes(buf, len)
+#define MAVLINK_END_UART_SEND(chan, len) tx_end()
+
+#include "mavlink_types.h" /* mavlink_status_t, mavlink_message_t, mavlink_msg_entry_t */
+
+static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (autopilot) */
+static mavlink_status_t mav_status;
+static mavlink_message_t rxmsg; /* the only message buffer */
+static uint8_t tx_drop;
+
+link_stats_t link_stats;
+
+static inline mavlink_status_t *mavlink_get_channel_status(uint8_t chan)
+{
+    (void)chan;
+    return &mav_status;
+}
+static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
+
+static void tx_start(uint16_t len)
+{
+    tx_drop = hal_uart_tx_space() < len;
+    if (tx_drop)
+        link_stats.tx_dropped++;
+}
+
+static void tx_bytes(const uint8_t *buf, uint16_t len)
+{
+    if (!tx_drop)
+        hal_uart_write(buf, len);
+}
+
+static void tx_end(void)
+{
+    tx_drop = 0;
+}
+
+#include "scout/mavlink.h" /* generated dialect (scout.xml + common + standard + minimal) */
+
+static const mavlink_msg_entry_t CORE_FLASH msg_table[] = MAVLINK_MESSAGE_CRCS;
+#define MSG_TABLE_N (sizeof msg_table / sizeof msg_table[0])
+
+static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
+{
+    static mavlink_msg_entry_t entry;
+    uint16_t lo = 0, hi = MSG_TABLE_N - 1;
+    uint32_t id;
+    while (lo < hi) { /* bisection over the sorted table, as the library does in RAM */
+        uint16_t mid = (uint16_t)((lo + 1u + hi) / 2u);
+        hal_flash_read(&id, &msg_table[mid].msgid, sizeof id);
+        if (msgid < id)
+            hi = (uint16_t)(mid - 1u);
+        else
+            lo = mid;
+    }
+    hal_flash_read(&entry, &msg_table[lo], sizeof entry);
+    return entry.msgid == msgid ? &entry : NULL;
+}
+
+void link_init(uint8_t sysid)
+{
+    memset(&mav_status, 0, sizeof mav_status);
+    memset(&link_stats, 0, sizeof link_stats);
+    mavlink_system.sysid = sysid;
+    mavlink_system.compid = MAV_COMP_ID_AUTOPILOT1;
+    tx_drop = 0;
+}
+
+void link_set_sysid(uint8_t sysid)
+{
+    mavlink_system.sysid = sysid;
+}
+
+static uint8_t for_us(uint8_t sys, uint8_t comp)
+{
+    return (sys == 0 || sys == mavlink_system.sysid) &&
+           (comp == 0 || comp == mavlink_system.compid);
+}
+
+static uint8_t decode(link_event_t *ev)
+{
+    ev->sysid = rxmsg.sysid;
+    ev->compid = rxmsg.compid;
+    switch (rxmsg.msgid) {
+    case MAVLINK_MSG_ID_HEARTBEAT:
+        if (rxmsg.sysid == mavlink_system.sysid)
+            break;
+        ev->kind = EV_HEARTBEAT;
+        return 1;
+    case MAVLINK_MSG_ID_SCOUT_COMMAND: {
+        mavlink_scout_command_t m;
+        mavlink_msg_scout_command_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_COMMAND;
+        ev->u.cmd.command = m.command;
+        ev->u.cmd.nonce = m.nonce;
+        ev->u.cmd.traj_id = m.traj_id;
+        return 1;
+    }
+    case MAVLINK_MSG_ID_SCOUT_TRAJ_COUNT: {
+        mavlink_scout_traj_count_t m;
+        mavlink_msg_scout_traj_count_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_TRAJ_COUNT;
+        ev->u.count.id = m.traj_id;
+        ev->u.count.count = m.count;
+        ev->u.count.ff_scale = m.ff_scale;
+        return 1;
+    }
+    case MAVLINK_MSG_ID_SCOUT_TRAJ_ITEM: {
+        mavlink_scout_traj_item_t m;
+        mavlink_msg_scout_traj_item_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_TRAJ_ITEM;
+        ev->u.item.id = m.traj_id;
+        ev->u.item.seq = m.seq;
+        ev->u.item.wp.t_ms = m.t_ms;
+        memcpy(ev->u.item.wp.q, m.q, sizeof m.q);
+        memcpy(ev->u.item.wp.ff, m.ff, sizeof m.ff);
+        return 1;
+    }
+    case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t m;
+        mavlink_msg_param_set_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_PARAM_SET;
+        memcpy(ev->u.param.id, m.param_id, sizeof ev->u.param.id);
+        ev->u.param.index = -1;
+        ev->u.param.value = m.param_value;
+        return 1;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t m;
+        mavlink_msg_param_request_read_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_PARAM_READ;
+        memcpy(ev->u.param.id, m.param_id, sizeof ev->u.param.id);
+        ev->u.param.index = m.param_index;
+        return 1;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: {
+        mavlink_param_request_list_t m;
+        mavlink_msg_param_request_list_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_PARAM_LIST;
+        return 1;
+    }
+    default:
+        break;
+    }
+    link_stats.rx_ignored++;
+    return 0;
+}
+
+uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
+{
+    mavlink_status_t r; /* receives the parse-error count of this byte */
+    uint8_t res = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
+    link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
+    if (res == MAVLINK_FRAMING_INCOMPLETE)
+        return 0;
+    if (res != MAVLINK_FRAMING_OK) {
+        link_stats.rx_bad++;
+        return 0;
+    }
+    return decode(ev);
+}
+
+void link_send_heartbeat(uint8_t state, uint8_t attached, uint8_t critical)
+{
+    uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (attached ? MAV_MODE_FLAG_SAFETY_ARMED : 0);
+    uint8_t st = state == SCOUT_STATE_BOOT      ? MAV_STATE_BOOT
+                 : critical                     ? MAV_STATE_CRITICAL
+                 : state == SCOUT_STATE_RUNNING ? MAV_STATE_ACTIVE
+                                                : MAV_STATE_STANDBY;
+    mavlink_msg_heartbeat_send(MAVLINK_COMM_0, MAV_TYPE_GENERIC, MAV_AUTOPILOT_GENERIC, base, state,
+                               st);
+}
+
+void link_send_status(const link_status_t *s)
+{
+    mavlink_msg_scout_status_send(MAVLINK_COMM_0, s->time_boot_ms, s->state, s->flags,
+                                  s->reset_cause, s->param_status, s->traj_id, s->traj_count,
+                                  TRAJ_CAPACITY, s->period_ms, s->cycles_max, s->updates,
+                                  s->overruns, link_stats.rx_bad, link_stats.rx_ignored,
+                                  s->rx_overflow, link_stats.tx_dropped, s->link_losses,
+                                  s->stack_free, s->ram_static, s->law);
+}
+
+void link_send_telemetry(const link_telemetry_t *t)
+{
+    mavlink_msg_scout_telemetry_send(MAVLINK_COMM_0, t->time_boot_ms, t->traj_time_ms, t->cycles,
+                                     t->flags, t->state, t->wp_index, t->q, t->qd, t->q_des, t->u,
+                                     t->pulse, t->pulse_target, t->speed);
+}
+
+void link_send_traj_request(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint16_t seq)
+{
+    mavlink_msg_scout_traj_request_send(MAVLINK_COMM_0, to_sys, to_comp, id, seq);
+}
+
+void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result,
+                        uint16_t seq, uint8_t joint, uint16_t crc)
+{
+    mavlink_msg_scout_traj_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, joint, crc);
+}
+
+void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,
+                           uint8_t result, uint8_t state)
+{
+    mavlink_msg_scout_command_ack_send(MAVLINK_COMM_0, to_sys, to_comp, command, nonce, result,
+                                       state);
+}
+
+void link_send_param_value(const char *id, float value, uint16_t count, uint16_t index)
+{
+    mavlink_msg_param_value_send(MAVLINK_COMM_0, id, value, MAV_PARAM_TYPE_REAL32, count, index);
+}
+
+void link_send_text(uint8_t severity, const char *text)
+{
+    char buf[50];
+    uint8_t n;
+    memset(buf, 0, sizeof buf);
+    for (n = 0; n < sizeof buf && text[n]; n++)
+        buf[n] = text[n];
+    mavlink_msg_statustext_send(MAVLINK_COMM_0, severity, buf, 0, 0);
+}

@@ -1,0 +1,29 @@
+/* Sizes and units shared by every logic module (pure C, no hardware). */
+#ifndef SCOUT_CORE_SCOUT_H
+#define SCOUT_CORE_SCOUT_H
+
+#include <stdint.h> /* fixed-width integers */
+
+/* Channels: 3 joints per arm, order L1 L2 L3 R1 R2 R3 everywhere (servos, pots, params, link). */
+#define SCOUT_ARMS 2
+#define SCOUT_JOINTS 3
+#define SCOUT_CH (SCOUT_ARMS * SCOUT_JOINTS)
+
+/* Servo timer: F_CPU / 8 = 2 ticks per microsecond, 20 ms frame. */
+#define SERVO_TICKS_PER_US 2u
+#define SERVO_FRAME_US 20000u
+
+/* Potentiometers: each reading is the sum of ADC_OVERSAMPLE consecutive 10-bit conversions. */
+#define ADC_OVERSAMPLE 4u
+#define ADC_COUNTS_FULL_SCALE 1023.0f /* counts at 5 V (Arduino / simavr convention) */
+#define ADC_VREF_V 5.0f
+
+/* Trajectory: capacity per buffer (two buffers: loaded + being uploaded). */
+#define TRAJ_CAPACITY 64u
+
+/* Fixed-point units on the wire and in storage. */
+#define Q_UNITS_PER_RAD 10000.0f   /* joint angles: 1e-4 rad */
+#define QD_UNITS_PER_RAD_S 1000.0f /* joint velocities: 1e-3 rad/s */
+#define U_UNITS_PER_NM 1000.0f     /* torques: 1e-3 N m (the speed map's integer scale) */
+
+#endif

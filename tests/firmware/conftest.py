@@ -1,0 +1,61 @@
+"""Fixtures for the firmware tests: the AVR build, the host-compiled logic, the dialect, simavr."""
+import importlib.util
+import shutil
+import subprocess
+
+import pytest
+
+from fwtest import BUILD, FW_SRC, GEN, HOST_DIR, HostFirmware, load_core, run_make
+from pathlib import Path
+
+
+@pytest.fixture(scope="session")
+def firmware_build():
+    """`make firmware`: ELF, hex and every generated header; returns make's output."""
+    if shutil.which("avr-gcc") is None:
+        pytest.skip("avr-gcc not installed")
+    return run_make("firmware")
+
+
+@pytest.fixture(scope="session")
+def mav(firmware_build):
+    """The generated Python dialect module (build/gen/mavlink/python/scout_mavlink.py)."""
+    path = GEN / "mavlink" / "python" / "scout_mavlink.py"
+    spec = importlib.util.spec_from_file_location("scout_mavlink", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def core(firmware_build):
+    """firmware/src/core + the generated law + tests/firmware/host_hal.c as a host shared library."""
+    HOST_DIR.mkdir(parents=True, exist_ok=True)
+    lib = HOST_DIR / "libscout_core.so"
+    sources = sorted((FW_SRC / "core").glob("*.c")) + [GEN / "scout_law.c",
+                                                        Path(__file__).with_name("host_hal.c")]
+    cmd = ["gcc", "-std=gnu11", "-O1", "-g", "-fPIC", "-shared",
+           "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wno-unused-function",
+           "-fsanitize=undefined", "-fno-sanitize-recover=undefined",
+           f"-I{FW_SRC}", f"-I{GEN}", "-isystem", str(GEN / "mavlink"),
+           *map(str, sources), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail("host build of the firmware core failed:\n" + proc.stderr)
+    return load_core(lib)
+
+
+@pytest.fixture
+def fw(core, mav):
+    f = HostFirmware(core, mav)
+    f.boot()
+    return f
+
+
+@pytest.fixture(scope="session")
+def harness(firmware_build):
+    if shutil.which("pkg-config") is None or subprocess.run(
+            ["pkg-config", "--exists", "simavr"]).returncode != 0:
+        pytest.skip("libsimavr-dev not installed")
+    run_make("firmware-sim-harness")
+    return BUILD / "firmware" / "sim_harness"
