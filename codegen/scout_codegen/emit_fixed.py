@@ -5,9 +5,9 @@ Per node the feedback is a bilinear form in z (offsets from the node, velocities
 tracking error e:  u_fb,j = -sum_m sum_i zeta'_m B[j][m][i] e_i, zeta'_0 = 1, B[j][0] = G0,
 B[j][m] = D_(m-1) (laws.GridPSALaw). In integers, with fixed ranges r_m (z) and rho_i (e):
   zeta_m = z_m / r_m, eps_i = e_i / rho_i          Q15 (clamped to +-1)
-  w_mi   = (zeta_m eps_i) >> 15 (w_0i = eps_i)      Q15
-  acc_j  = sum_mi w_mi beta_jmi                     Q30 in int32
-  u_fb,j = -Lambda_j acc_j / 2^30,   beta_jmi = B_jmi r_m rho_i / Lambda_j in Q15,
+  w_mi   = (zeta_m eps_i) >> 16 (w_0i = eps_i >> 1) Q15 / 2
+  acc_j  = sum_mi w_mi beta_jmi                     Q29 in int32
+  u_fb,j = -Lambda_j acc_j / 2^29,   beta_jmi = B_jmi r_m rho_i / Lambda_j in Q15,
 with Lambda_j = max over nodes of sum_mi |B_jmi r_m rho_i|, so acc never overflows int32
 (|acc| <= 32767^2 < 2^31). Errors beyond the ranges clamp: the feedback saturates there, far
 above any actuator's bound (position range 0.5 rad times a gain of ~100 N m/rad).
@@ -63,16 +63,20 @@ static const int16_t *const scout_law_chunks[{len(index)}] = {{{", ".join(index)
 #define SCOUT_LAW_CHUNK {chunk}
 #define SCOUT_LAW_NODE_WORDS {per}
 #define SCOUT_LAW_NM {len(r)}
-static const float scout_law_lambda[SCOUT_LAW_NJ] = {{{", ".join(_f(v * 2.0 ** -30) for v in lam)}}};
+static const float scout_law_lambda[SCOUT_LAW_NJ] = {{{", ".join(_f(v * 2.0 ** -29) for v in lam)}}};
 static const float scout_law_inv_r[SCOUT_LAW_NM] = {{{", ".join(_f(32767 / v) for v in r)}}};
 static const float scout_law_inv_rho[SCOUT_LAW_NX] = {{{", ".join(_f(32767 / v) for v in rho)}}};
 
-/* v (already in Q15 units) truncated toward zero, clamped to int16's symmetric range */
+/* v (already in Q15 units) rounded to nearest (ties to even) and saturated to +-32767, on the
+ * float's bits: adding 1.5 * 2^23 leaves round(v) in the low mantissa bits for |v| < 2^22, so
+ * there is no libgcc float->int call and no float compare (~300 cycles less on the AVR). */
 static int16_t scout_q15(float v)
 {{
-    if (!(v < 32767.0F)) return 32767;      /* also catches NaN: saturate, never UB */
-    if (!(v > -32767.0F)) return -32767;
-    return (int16_t)v;
+    union {{ float f; uint32_t u; }} b = {{ v }};
+    if ((b.u & 0x7FFFFFFFUL) >= 0x46FFFE00UL)      /* |v| >= 32767, inf or NaN: saturate */
+        return (b.u & 0x80000000UL) ? -32767 : 32767;
+    b.f = v + 12582912.0F;
+    return (int16_t)(uint16_t)(b.u & 0xFFFFUL);
 }}
 """
 
@@ -100,12 +104,13 @@ def c_feedback(law) -> str:
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
     L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);",
-          "    /* w[m][i] = zeta_m eps_i in Q15 (w[0][i] = eps_i) */",
+          "    /* w[m][i] = zeta_m eps_i / 2 in Q15 (w[0][i] = eps_i / 2): >> 16 is a byte move on",
+          "     * the AVR where >> 15 is a 15-step shift loop; lambda carries the factor 2 */",
           "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
-          "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = eq[i];",
+          "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = (int16_t)(eq[i] >> 1);",
           "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
           "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
-          "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 15);",
+          "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 16);",
           "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
           "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
           "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
@@ -138,17 +143,17 @@ def py_mirror(law) -> str:
 BETA = [
 {rows}
 ]
-LAMBDA = {[float(v * 2.0 ** -30) for v in lam]!r}
+LAMBDA = {[float(v * 2.0 ** -29) for v in lam]!r}
 INV_RHO = {[float(32767 / v) for v in rho]!r}
 NM = {len(r)}
 
 
 def _q15(v):
-    if not v < 32767.0:
-        return 32767
-    if not v > -32767.0:
-        return -32767
-    return int(v)
+    if math.isnan(v):
+        return -32767 if math.copysign(1.0, v) < 0 else 32767
+    if abs(v) >= 32767.0:
+        return 32767 if v > 0 else -32767
+    return round(v)          # ties to even, as the C unit's float addition rounds
 
 
 def feedback(x, e):
@@ -157,7 +162,7 @@ def feedback(x, e):
 {sel}
 {vel}
     eq = [_q15(e[i] * INV_RHO[i]) for i in range(NX)]
-    w = [eq] + [[(zq[m] * eq[i]) >> 15 for i in range(NX)] for m in range(1, NM)]
+    w = [[v >> 1 for v in eq]] + [[(zq[m] * eq[i]) >> 16 for i in range(NX)] for m in range(1, NM)]
     flat = [v for row in w for v in row]
     b = BETA[node]
     per = NM * NX
