@@ -91,9 +91,13 @@ def cache_dir() -> Path:
     return Path(__file__).resolve().parents[2] / "build" / "cache"
 
 
+def model_key(spec: RobotSpec) -> str:
+    """Cache key of a description's model: its bytes, this derivation's version, sympy's."""
+    return hashlib.sha256(f"{MODEL_VERSION}:{spec.digest}:{sp.__version__}".encode()).hexdigest()[:20]
+
+
 def derive_cached(spec: RobotSpec) -> SymbolicModel:
-    key = hashlib.sha256(f"{MODEL_VERSION}:{spec.digest}:{sp.__version__}".encode()).hexdigest()[:20]
-    path = cache_dir() / f"model-{spec.name}-{key}.pkl"
+    path = cache_dir() / f"model-{spec.name}-{model_key(spec)}.pkl"
     if path.exists():
         try:
             with path.open("rb") as f:
