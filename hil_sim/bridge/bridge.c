@@ -105,8 +105,10 @@ static void after_reset(void)
 {
 	avr_t *avr = B.avr;
 	B.reset_seen = 0;
-	if (B.external_reset)
+	if (B.external_reset == 1)
 		avr_regbit_set(avr, avr->reset_flags.extrf);
+	else if (B.external_reset == 2)
+		avr_regbit_set(avr, avr->reset_flags.wdrf);   // as the watchdog's own reset leaves it
 	uint8_t m = mcusr(avr);
 	B.in_reset_fixup = 1;
 	pins_reset_fixup(&B);
@@ -120,7 +122,7 @@ static void after_reset(void)
 	reset_event_t *e = &B.reset_ev[B.n_reset_ev++];
 	e->cycle = avr->cycle;
 	e->mcusr = m;
-	e->kind = B.external_reset ? RESET_EXTERNAL
+	e->kind = B.external_reset == 1 ? RESET_EXTERNAL
 		: avr_regbit_get(avr, avr->reset_flags.wdrf) ? RESET_WATCHDOG : RESET_OTHER;
 }
 
@@ -152,9 +154,10 @@ static void run_until(avr_cycle_count_t target)
 	avr_cycle_timer_cancel(avr, tick_end_timer, NULL);
 }
 
-static void external_reset(void)
+// kind 0: the RESET pin (MCUSR.EXTRF); kind 1: a watchdog time-out (MCUSR.WDRF), injected
+static void external_reset(uint32_t kind)
 {
-	B.external_reset = 1;
+	B.external_reset = kind == 1 ? 2 : 1;
 	avr_reset(B.avr);
 	if (B.reset_seen)
 		after_reset();
@@ -351,7 +354,16 @@ static int do_tick(size_t len, avr_cycle_count_t *nominal)
 	}
 	uint32_t cycles = get_u32(payload);
 	uint32_t reset_at = get_u32(payload + 4);
+	uint32_t reset_kind = 0;
 	uint16_t n_uart = get_u16(payload + 20);
+	if (reset_at != 0xFFFFFFFFu) {
+		reset_kind = reset_at >> 24;     // bits 24..31: 0 reset pin, 1 watchdog
+		reset_at &= 0x00FFFFFFu;
+		if (reset_kind > 1) {
+			send_error("TICK reset kind (reset_at bits 24..31) must be 0 or 1");
+			return -1;
+		}
+	}
 	if (cycles == 0 || cycles > MAX_TICK_CYCLES) {
 		send_error("TICK length must be 1..16000000 cycles");
 		return -1;
@@ -383,7 +395,7 @@ static int do_tick(size_t len, avr_cycle_count_t *nominal)
 	*nominal = start + cycles;
 	if (reset_at != 0xFFFFFFFFu) {
 		run_until(start + reset_at);
-		external_reset();
+		external_reset(reset_kind);
 		uart_feed(&B);
 	}
 	run_until(*nominal);

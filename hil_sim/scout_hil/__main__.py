@@ -1,19 +1,26 @@
 """`python -m scout_hil FIRMWARE.elf`: the firmware on the simulated robot, UART0 on a pty.
 
+Prints `scout_hil: UART0 on /dev/pts/N` (stdout) once the firmware runs; stops cleanly on
+Ctrl-C / SIGTERM, after --seconds of simulated time, or (--client-timeout) once the serial
+client has been silent that long after it first spoke.
+
 Examples:
   python -m scout_hil build/firmware/scout.elf                 # real time, until Ctrl-C
-  python -m scout_hil fw.elf --pace 0 --seconds 3 --payload 0.09 0
+  python -m scout_hil fw.elf --arms left --payload 0.09 --start line_traj   # the study's one-arm case
+  python -m scout_hil fw.elf --payload 0.3 --grasp spring --start line_traj # both arms holding 0.3 kg
+  python -m scout_hil fw.elf --pace 0 --seconds 3              # flat out, 3 simulated seconds
   python -m scout_hil fw.elf --pty-link /tmp/scout-sim         # then: mavproxy.py --master /tmp/scout-sim
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
 
-from .bridge import BridgeError
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")    # BLAS threads spin on a 2-core machine
 
 
 def main(argv=None) -> int:
@@ -21,19 +28,29 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("elf", help="firmware ELF for the ATmega2560")
     ap.add_argument("--robot", default="scout3", help="robot description (default scout3)")
-    ap.add_argument("--payload", type=float, nargs=2, default=(0.0, 0.0), metavar=("LEFT", "RIGHT"),
-                    help="kg at each end effector")
-    ap.add_argument("--numbers", choices=("study", "datasheet"), default="study",
-                    help="servo stall torque / no-load speed set (default: the study's)")
+    ap.add_argument("--arms", default="both", help="simulated arms: both, left or right (default both)")
+    ap.add_argument("--payload", type=float, nargs="+", default=[0.0], metavar="KG",
+                    help="kg: one value (each simulated arm, or the grasped object), or one per arm")
+    ap.add_argument("--grasp", choices=("spring", "none"), default="none",
+                    help="spring: the simulated arms hold one object of mass --payload")
+    ap.add_argument("--servo-set", "--numbers", dest="servo_set", choices=("study", "datasheet"),
+                    default="study", help="servo stall torque / no-load speed set (default: the study's)")
+    ap.add_argument("--flexible", action="store_true", help="flexible-joint plant (scout3_flex)")
     ap.add_argument("--pace", type=float, default=1.0, help="times real time; 0 = flat out (default 1)")
     ap.add_argument("--seconds", type=float, default=0.0, help="stop after this simulated time (0: never)")
     ap.add_argument("--tick-us", type=int, default=1000, help="lockstep tick (default 1000 us)")
     ap.add_argument("--seed", type=int, default=0, help="potentiometer noise seed")
     ap.add_argument("--pty-link", help="also make this path a symlink to the pty")
+    ap.add_argument("--eeprom", help="keep the EEPROM in this file from run to run")
+    ap.add_argument("--start", choices=("mid", "line_traj"), default="mid",
+                    help="start pose: mid-range of the joint limits (default) or line_traj's start")
+    ap.add_argument("--client-timeout", type=float, default=0.0,
+                    help="stop when the client has been silent this many simulated seconds (0: never)")
     a = ap.parse_args(argv)
 
-    from scout_codegen import load_robot   # the shared model (slow import: after --help)
-    from .sim import HilSim
+    from .api import start
+    from .bridge import BridgeError
+    from scout_codegen import load_robot
 
     stop = False
 
@@ -43,28 +60,34 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    payload = a.payload[0] if len(a.payload) == 1 else tuple(a.payload)
+    arms = "both" if a.arms == "both" else (a.arms,)
     try:
-        sim = HilSim(a.elf, load_robot(a.robot), payload=tuple(a.payload), numbers=a.numbers,
-                     tick_us=a.tick_us, seed=a.seed, uart="pty", pace=a.pace,
-                     pty_link=a.pty_link, record=False, stats=True)
+        robot = load_robot("scout3_flex" if a.flexible and a.robot == "scout3" else a.robot)
+        run = start(a.elf, robot=robot, arms=arms, payload=payload, grasp=a.grasp,
+                    servo_set=a.servo_set, uart="pty", seed=a.seed, pace=a.pace,
+                    flexible=a.flexible, tick_us=a.tick_us, pty_link=a.pty_link, eeprom=a.eeprom,
+                    q0="line_traj" if a.start == "line_traj" else None,
+                    client_timeout=a.client_timeout, stats=True)
     except (BridgeError, OSError, ValueError) as e:
         print(f"scout_hil: {e}", file=sys.stderr)
         return 1
-    print(f"scout_hil: UART0 on {sim.bridge.pty}" + (f" ({a.pty_link})" if a.pty_link else ""),
-          flush=True)
+    if a.seconds > 0:
+        run.stop_at = a.seconds
+    print(f"scout_hil: UART0 on {run.port}" + (f" ({a.pty_link})" if a.pty_link else ""), flush=True)
     t0 = time.monotonic()
-    n = int(round(a.seconds / sim.dt)) if a.seconds > 0 else None
     rc = 0
     try:
-        while not stop and (n is None or sim.k < n):
-            sim.step()
-    except BridgeError as e:
-        print(f"scout_hil: {e}", file=sys.stderr)
+        while not stop and not run.wait(0.05):
+            pass
+    finally:
+        err = run.stop()
+    if run.error is not None:
+        print(f"scout_hil: {run.error}", file=sys.stderr)
         rc = 1
     wall = time.monotonic() - t0
-    err = sim.close()
     sys.stderr.write("".join(l + "\n" for l in err.splitlines() if "per tick" in l or "real time" in l))
-    print(f"scout_hil: {sim.t:.3f} s simulated in {wall:.3f} s", file=sys.stderr)
+    print(f"scout_hil: {run.time:.3f} s simulated in {wall:.3f} s", file=sys.stderr)
     return rc
 
 

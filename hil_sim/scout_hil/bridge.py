@@ -10,6 +10,8 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
+
 # message types
 TICK, PEEK, QUIT = 0x01, 0x02, 0x03
 HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR = 0x81, 0x82, 0x83, 0x84, 0x8F
@@ -23,8 +25,10 @@ MAX_UART_PER_TICK = 65535 - 22
 
 # servo flags
 ATTACHED, PIN_HIGH, TRUNCATED, EVER = 1, 2, 4, 8
-# reset kinds
+# reset kinds (reported)
 RESET_WATCHDOG, RESET_EXTERNAL, RESET_OTHER = 1, 2, 3
+# reset kinds a TICK can command (reset_at bits 24..31)
+RESET_KINDS = {"pin": 0, "watchdog": 1}
 # simavr core states (sim_avr.h)
 CPU_RUNNING, CPU_SLEEPING, CPU_DONE, CPU_CRASHED = 2, 3, 6, 7
 
@@ -78,12 +82,15 @@ class TickReply(NamedTuple):
 def parse_tick_reply(p) -> TickReply:
     f = _FIXED.unpack_from(p, 0)
     cycle, state, led, n_res, _, n_mark, n_tx, lost = f[:8]
-    servos = tuple(ServoReading._make(f[8 + 4 * i:12 + 4 * i]) for i in range(N_SERVO))
+    new = tuple.__new__
+    servos = (new(ServoReading, f[8:12]), new(ServoReading, f[12:16]), new(ServoReading, f[16:20]),
+              new(ServoReading, f[20:24]), new(ServoReading, f[24:28]), new(ServoReading, f[28:32]))
     off = _FIXED.size
-    resets = tuple(_EVENT.unpack_from(p, off + _EVENT.size * i) for i in range(n_res))
-    off += _EVENT.size * n_res
-    markers = tuple(_EVENT.unpack_from(p, off + _EVENT.size * i) for i in range(n_mark))
-    off += _EVENT.size * n_mark
+    es = _EVENT.size
+    resets = tuple(_EVENT.unpack_from(p, off + es * i) for i in range(n_res)) if n_res else ()
+    off += es * n_res
+    markers = tuple(_EVENT.unpack_from(p, off + es * i) for i in range(n_mark)) if n_mark else ()
+    off += es * n_mark
     if off + n_tx != len(p):
         raise BridgeError(f"TICK_REPLY of {len(p)} bytes, expected {off + n_tx}")
     return TickReply(cycle, state, led, lost, servos, *f[32:37], resets, markers,
@@ -231,8 +238,10 @@ class Bridge:
 
     # -- lockstep ----------------------------------------------------------------------
     def send_tick(self, adc_mv, cycles: int = 16000, uart_in: bytes = b"",
-                  reset_at: int | None = None) -> None:
-        """Queue one tick: `cycles` CPU cycles with ADC0..5 at `adc_mv` millivolts."""
+                  reset_at: int | None = None, reset_kind: str = "pin") -> None:
+        """Queue one tick: `cycles` CPU cycles with ADC0..5 at `adc_mv` millivolts; with
+        reset_at, a reset that many cycles into the tick: "pin" (RESET pulled, MCUSR.EXTRF) or
+        "watchdog" (a watchdog time-out injected, MCUSR.WDRF)."""
         if not 0 < cycles <= MAX_TICK_CYCLES:
             raise ValueError("cycles must be 1..16000000")
         if uart_in and self.uart_mode != "stream":
@@ -241,11 +250,23 @@ class Bridge:
             raise ValueError(f"at most {MAX_UART_PER_TICK} UART bytes per tick")
         if reset_at is not None and not 0 <= reset_at < cycles:
             raise ValueError("reset_at must be within the tick")
-        mv = [min(5000, max(0, int(v))) for v in adc_mv]
+        if reset_kind not in RESET_KINDS:
+            raise ValueError(f"reset_kind must be one of {tuple(RESET_KINDS)}")
+        mv = np.clip(adc_mv, 0, 5000).tolist() if isinstance(adc_mv, np.ndarray) else \
+            [min(5000, max(0, int(v))) for v in adc_mv]
         if len(mv) != N_ADC:
             raise ValueError("6 ADC values")
-        body = _TICK.pack(cycles, NO_RESET if reset_at is None else reset_at, *mv, len(uart_in))
+        r = NO_RESET if reset_at is None else reset_at | (RESET_KINDS[reset_kind] << 24)
+        body = _TICK.pack(cycles, r, *mv, len(uart_in))
         self._write(_HDR.pack(TICK, 0, len(body) + len(uart_in)) + body + bytes(uart_in))
+        self._inflight += 1
+
+    def send_tick_fast(self, mv: list, cycles: int, uart_in: bytes = b"",
+                       reset_word: int = NO_RESET) -> None:
+        """send_tick() without its checks, for a plant that guarantees them: mv a list of six
+        ints in 0..5000, reset_word the raw TICK.reset_at field (NO_RESET for none)."""
+        n = len(uart_in)
+        self._write(_HDR.pack(TICK, 0, 22 + n) + _TICK.pack(cycles, reset_word, *mv, n) + uart_in)
         self._inflight += 1
 
     def recv_reply(self) -> TickReply:
@@ -265,8 +286,8 @@ class Bridge:
         return r
 
     def tick(self, adc_mv, cycles: int = 16000, uart_in: bytes = b"",
-             reset_at: int | None = None) -> TickReply:
-        self.send_tick(adc_mv, cycles, uart_in, reset_at)
+             reset_at: int | None = None, reset_kind: str = "pin") -> TickReply:
+        self.send_tick(adc_mv, cycles, uart_in, reset_at, reset_kind)
         return self.recv_reply()
 
     def peek(self, addr: int, n: int) -> bytes:

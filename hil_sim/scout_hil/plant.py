@@ -1,26 +1,32 @@
 """The plant: each arm's rigid-body dynamics (scout_codegen's model) driven by its servos, read by pots.
 
-Per arm a: (M(q) + diag(J_rotor)) qdd = tau_servo - c(q, qd) - g(q) - friction(qd) + J(q)^T f_e,
-with M, c = Cbar(q, qd) qd, g, friction and J from the one shared model (`scout_codegen`
-Robot, one per arm so each carries its own payload) and the one integrator
-(`scout_codegen.integrate.rk4_step`). `f_e` is the wrench (force, moment; base frame) a
-coupling applies at each end effector; without a coupling it is zero.
+Rigid joints, per arm a (state [q; qd]):
+    M(q) qdd = tau_servo(q, qd) + tau_stop(q, qd) + J(q)^T f_a - c(q, qd) - g(q) - b(qd)
+Flexible joints (`flexible=True`, the description's [flexible] section; state [q; th; qd; thd]):
+the servo drives a rotor th of inertia J_r through its own loop (its feedback is on th, the
+servo's output shaft) and a spring k (th - q) drives the link, on which the external pot sits:
+    M(q) qdd = k (th - q) + tau_stop + J^T f_a - c - g - b(qd),   J_r thdd = tau_servo(th, thd) - k (th - q)
 
-A coupling (the two-arm grasp of one payload, for example) is an object with
-`n_state` (states of its own, e.g. the object's position and velocity), `initial_state(plant)`
-and `__call__(plant, t, q, qd, xo, J) -> (xo_dot, f_e)` with q, qd of shape (arms, n), its
-state xo, the Jacobians J (arms, 6, n) and f_e of shape (arms, 6). Its state is integrated
-in the same RK4 step as the arms'.
+M, c, g, b (friction, the model's hard sign) and the payload come from the one shared model:
+`scout_codegen.compiled.compiled_dynamics(robot).accel*` (the model printed as C) by default
+(model_eval="compiled"), or the numpy model evaluated at every RK4 stage (model_eval="stage",
+the reference the tests compare against). Integration: `scout_codegen.integrate.rk4_step`,
+the one integrator, every quantity re-evaluated at every stage.
 
-model_eval: "stage" evaluates M, Cbar, g, J at every RK4 stage (exact RK4 of the model);
-"step" evaluates them once per step and holds them over it (servo torques, friction and the
-velocity in c still change at every stage). Over a 1 ms step the configuration moves by at
-most a few mrad, and tests/hil/test_plant.py bounds the difference; "step" is 3-4 times
-cheaper, which is what lets the lockstep run faster than real time.
+Joint hard stops: each joint meets a stiff spring-damper (k_stop, d_stop) outside
+[stop_lo, stop_hi] (default: the servo's 180 degrees of travel widened by `stop_margin`; the
+description gives no mechanical stops, so this is an assumption of the plant, stated in the
+simulator's documentation).
 
-Joints whose servo has never been driven are held still (the arm rests in its start pose, as
-on a fixture, until the firmware first pulses that servo); a servo that stops pulsing later
-goes limp and its joint moves under gravity and friction.
+A coupling (the two-arm grasp of one object, grasp.py) has `n_state` states of its own
+(integrated in the same RK4 step), `initial_state(plant)`, and `__call__(plant, t, kin, xo)`
+-> (xo_dot, F) where `kin` holds every arm's end-effector position `p`, velocity `v` (arms, 3,
+world frame) and position Jacobian `J` (arms, 3, n) at the stage's state, and F (arms, 3) is
+the force the coupling applies at each end effector (world frame).
+
+An arm whose servos have not all been driven yet is held still (it rests in its start pose, as
+on a fixture, until the firmware pulses every servo of it); a servo that stops pulsing later goes
+limp and its joint moves under gravity and friction.
 """
 
 from __future__ import annotations
@@ -31,7 +37,10 @@ from scout_codegen.integrate import rk4_step
 from .pot import PotBank
 from .servo import ServoBank
 
-MODEL_EVAL = ("step", "stage")
+MODEL_EVAL = ("compiled", "stage")
+STOP_MARGIN = 0.1          # rad beyond the servo's travel: ASSUMED (no description field)
+K_STOP = 200.0             # N m/rad
+D_STOP = 0.5               # N m s/rad (only while in contact)
 
 
 class ArmPlant:
@@ -52,12 +61,31 @@ class ArmPlant:
         return self.base + self.robot.fk(self.q if q is None else q)[:3, 3]
 
 
+class _NumpyKin:
+    """Reference kinematics (the numpy model), same interface as kin.Kinematics."""
+
+    def __init__(self, arms):
+        self.arms = arms
+        A, n = len(arms), arms[0].n
+        self.q, self.qd = np.zeros((A, n)), np.zeros((A, n))
+        self.p, self.v, self.J = np.zeros((A, 3)), np.zeros((A, 3)), np.zeros((A, 3, n))
+
+    def update(self):
+        for i, a in enumerate(self.arms):
+            self.p[i] = a.base + a.robot.fk(self.q[i])[:3, 3]
+            self.J[i] = a.robot.jacobian(self.q[i])[:3]
+            self.v[i] = self.J[i] @ self.qd[i]
+
+
 class Plant:
-    """All arms stepped together: x = [q of every arm, then qd of every arm]; servo i drives
-    arm i // n, joint i % n."""
+    """All arms stepped together. Rigid: x = [q of every arm, qd of every arm, coupling];
+    flexible: x = [q, th, qd, thd (each over every arm), coupling]. Servo i drives arm i // n,
+    joint i % n."""
 
     def __init__(self, arms: list[ArmPlant], servos: ServoBank, pots: PotBank, *,
-                 coupling=None, model_eval: str = "step"):
+                 coupling=None, model_eval: str = "compiled", flexible: bool = False,
+                 stops=None, stop_margin: float = STOP_MARGIN, k_stop: float = K_STOP,
+                 d_stop: float = D_STOP):
         if model_eval not in MODEL_EVAL:
             raise ValueError(f"model_eval must be one of {MODEL_EVAL}")
         self.arms = list(arms)
@@ -65,41 +93,107 @@ class Plant:
         self.n = self.arms[0].n
         if any(a.n != self.n for a in self.arms) or servos.n != self.A * self.n:
             raise ValueError("every arm needs the same joint count and one servo per joint")
-        self.N = self.A * self.n
+        A, n = self.A, self.n
+        self.N = N = A * n
         self.servos = servos
         self.pots = pots
         self.coupling = coupling
-        self.xo = np.asarray(coupling.initial_state(self), dtype=float) if coupling else np.zeros(0)
         self.model_eval = model_eval
-        self.rotor = [np.diag(r) for r in servos.rotor_inertia.reshape(self.A, self.n)]
-        specs = {id(a.robot.spec) for a in self.arms}
-        self._friction = self.arms[0].robot.friction if len(specs) == 1 else None
+        robot0 = self.arms[0].robot
+        self.flexible = bool(flexible)
+        if self.flexible:
+            fl = robot0.flexible
+            if fl is None:
+                raise ValueError(f"robot {robot0.name!r} has no [flexible] section "
+                                 "(use e.g. scout3_flex)")
+            self.k_flex = np.tile(np.asarray(fl.stiffness, dtype=float), A)
+            self.j_rotor = np.tile(np.asarray(fl.rotor_inertia, dtype=float), A)
+        self.rotor = servos.rotor_inertia.reshape(A, n)
+        if model_eval == "compiled" and np.any(self.rotor):
+            raise ValueError("the compiled model has no servo rotor inertia: use model_eval='stage' "
+                             "(or flexible joints, where the rotor is a state of its own)")
+        # hard stops
+        if stops is None:
+            lo = np.array([min(p.angle_at_min, p.angle_at_max) for p in servos.params]) - stop_margin
+            hi = np.array([max(p.angle_at_min, p.angle_at_max) for p in servos.params]) + stop_margin
+        else:
+            lo, hi = (np.tile(np.asarray(s, dtype=float), A) if np.size(s) == n
+                      else np.asarray(s, dtype=float) for s in stops)
+        self.stop_lo, self.stop_hi = lo, hi
+        self.k_stop, self.d_stop = float(k_stop), float(d_stop)
+        self.payloads = np.ascontiguousarray([a.robot.payload for a in self.arms], dtype=float)
+        # state
+        self.npos = 2 * N if self.flexible else N           # positions: q (and th)
+        self.nx_arm = 2 * self.npos
+        q0 = np.concatenate([a.q for a in self.arms])
+        pos = np.concatenate([q0, q0]) if self.flexible else q0
+        if self.flexible:
+            # rotor preloaded so that the springs carry the start pose's gravity: no jolt
+            g = np.concatenate([a.robot.g(a.q) for a in self.arms])
+            pos[N:] += g / self.k_flex
+        self._x = np.concatenate([pos, np.zeros(self.npos)])
+        self.xo = np.zeros(0)
+        # dynamics back ends
+        self.kin = None
+        self._free = None
+        self._all_driven = False
+        self._none_held = np.zeros(N, dtype=bool)
+        if model_eval == "stage" and coupling is not None:
+            self.kin = _NumpyKin(self.arms)
+        if coupling is not None:
+            self.xo = np.asarray(coupling.initial_state(self), dtype=float)
+        self._c = _CPlant(self, robot0) if model_eval == "compiled" else None
+        self.F = np.zeros((A, 3))          # last coupling force per end effector (world)
         self.t = 0.0
+        self._sync()
 
     # -- state -----------------------------------------------------------------------------
     @property
+    def x(self) -> np.ndarray:
+        return np.concatenate([self._x, self.xo])
+
+    @property
     def q(self) -> np.ndarray:
-        return np.concatenate([a.q for a in self.arms])
+        return self._x[:self.N].copy()
 
     @property
     def qd(self) -> np.ndarray:
-        return np.concatenate([a.qd for a in self.arms])
+        return self._x[self.npos:self.npos + self.N].copy()
 
     @property
-    def x(self) -> np.ndarray:
-        return np.concatenate([self.q, self.qd, self.xo])
+    def theta(self) -> np.ndarray:
+        """The servos' output shafts: the rotor angles (flexible) or the joints (rigid)."""
+        return self._x[self.N:2 * self.N].copy() if self.flexible else self.q
+
+    @property
+    def theta_d(self) -> np.ndarray:
+        return self._x[self.npos + self.N:].copy() if self.flexible else self.qd
+
+    def _sync(self) -> None:
+        """Each ArmPlant's q, qd: views into the state (rk4_step returns a new array per step)."""
+        q, qd = self._x[:self.N], self._x[self.npos:self.npos + self.N]
+        n = self.n
+        for i, a in enumerate(self.arms):
+            a.q = q[i * n:(i + 1) * n]
+            a.qd = qd[i * n:(i + 1) * n]
 
     def _set_x(self, x) -> None:
-        N = self.N
-        q = x[:N].reshape(self.A, self.n)
-        qd = x[N:2 * N].reshape(self.A, self.n)
-        for a, qa, qda in zip(self.arms, q, qd):
-            a.q = qa.copy()
-            a.qd = qda.copy()
-        self.xo = x[2 * N:].copy()
+        self._x = x[:self.nx_arm]
+        self.xo = x[self.nx_arm:]
+        self._sync()
 
     def held(self) -> np.ndarray:
-        return ~self.servos.ever_driven
+        """Per servo: its arm is held (not every servo of the arm driven yet)."""
+        if self._all_driven:
+            return self._none_held
+        d = self.servos.ever_driven.reshape(self.A, self.n).all(axis=1)
+        self._all_driven = bool(d.all())
+        return np.repeat(~d, self.n)
+
+    def ee_positions(self, q=None) -> np.ndarray:
+        q = self.q if q is None else np.asarray(q)
+        return np.array([a.base + a.robot.fk(q[i * self.n:(i + 1) * self.n])[:3, 3]
+                         for i, a in enumerate(self.arms)])
 
     # -- inputs and outputs ------------------------------------------------------------------
     def command(self, pulse_us, attached) -> None:
@@ -107,58 +201,214 @@ class Plant:
         self.servos.command(pulse_us, attached)
 
     def torques(self) -> np.ndarray:
-        return self.servos.torque(self.q, self.qd)
+        """The servos' shaft torques now."""
+        return self.servos.torque(self.theta, self.theta_d)
 
     def adc_mv(self) -> np.ndarray:
-        return self.pots.millivolts(self.q)
+        return self.pots.millivolts(self._x[:self.N])
 
     # -- dynamics ---------------------------------------------------------------------------
-    def _terms(self, q, qd, free):
-        """Per arm: inverse of the free joints' mass matrix (zero rows/cols for held joints),
-        Cbar, g, and J when a coupling needs it."""
-        M = np.stack([a.robot.M(q[i]) + self.rotor[i] for i, a in enumerate(self.arms)])
-        if free.all():
-            Minv = np.linalg.inv(M)
-        else:
-            Minv = np.zeros_like(M)
-            for i, f in enumerate(free):
-                if f.any():
-                    Minv[i][np.ix_(f, f)] = np.linalg.inv(M[i][np.ix_(f, f)])
-        Cb = np.stack([a.robot.C(q[i], qd[i]) for i, a in enumerate(self.arms)])
-        g = np.stack([a.robot.g(q[i]) for i, a in enumerate(self.arms)])
-        J = np.stack([a.robot.jacobian(q[i]) for i, a in enumerate(self.arms)]) \
-            if self.coupling else None
-        return Minv, Cb, g, J
+    def _stop_torque(self, q, qd) -> np.ndarray | None:
+        lo = self.stop_lo - q
+        hi = q - self.stop_hi
+        if lo.max() <= 0.0 and hi.max() <= 0.0:
+            return None
+        pen = np.maximum(lo, 0.0) - np.maximum(hi, 0.0)       # + below lo, - above hi
+        return self.k_stop * pen - self.d_stop * qd * (pen != 0.0)
 
-    def _friction_of(self, qd):
-        if self._friction is not None:
-            return self._friction(qd)
-        return np.stack([a.robot.friction(v) for a, v in zip(self.arms, qd)])
+    def _accel_numpy(self, q, qd, tau) -> np.ndarray:
+        A, n = self.A, self.n
+        out = np.empty(self.N)
+        for i, a in enumerate(self.arms):
+            s = slice(i * n, (i + 1) * n)
+            r = a.robot
+            rhs = tau[s] - r.c(q[s], qd[s]) - r.g(q[s]) - r.friction(qd[s])
+            out[s] = np.linalg.solve(r.M(q[s]) + np.diag(self.rotor[i]), rhs)
+        return out
+
+    def _rhs(self, t, x) -> np.ndarray:
+        """The numpy reference of plant_rhs.c."""
+        N, npos = self.N, self.npos
+        q = x[:N]
+        qd = x[npos:npos + N]
+        if self.flexible:
+            th, thd = x[N:2 * N], x[npos + N:2 * npos]
+            spring = self.k_flex * (th - q)
+            tau = spring.copy()
+            tau_servo = self.servos.torque(th, thd)
+        else:
+            tau = self.servos.torque(q, qd)
+        stop = self._stop_torque(q, qd)
+        if stop is not None:
+            tau += stop
+        xo_dot = ()
+        if self.coupling is not None:
+            k = self.kin
+            k.q.ravel()[:] = q
+            k.qd.ravel()[:] = qd
+            k.update()
+            xo_dot, F = self.coupling(self, t, k, x[self.nx_arm:])
+            tau += (F[:, None, :] @ k.J).ravel()
+            self.F = F
+        qdd = self._accel_numpy(q, qd, tau)
+        out = np.empty(len(x))
+        free = self._free
+        if self.flexible:
+            out[:N] = qd
+            out[N:2 * N] = thd
+            out[npos:npos + N] = qdd
+            out[npos + N:2 * npos] = (tau_servo - spring) / self.j_rotor
+            if free is not None:
+                out[:2 * npos] *= free
+        else:
+            out[:N] = qd
+            out[N:2 * N] = qdd
+            if free is not None:
+                out[:2 * N] *= free
+        if len(xo_dot):
+            out[self.nx_arm:] = xo_dot
+        return out
 
     def step(self, dt: float, substeps: int = 1) -> None:
-        A, n, N = self.A, self.n, self.N
-        free = ~self.held().reshape(A, n)
-        freef = free.ravel().astype(float)
+        held = self.held()
         x = self.x
-        x[N:2 * N] *= freef               # held joints do not move
+        if not self._all_driven and held.any():
+            fr = (~held).astype(float)
+            self._free = np.tile(fr, 4 if self.flexible else 2)
+            x[:self.nx_arm] *= np.concatenate([np.ones(self.npos), self._free[self.npos:]])
+        else:
+            self._free = None
         h = dt / substeps
+        f = self._rhs if self._c is None else self._c.prepare(self)
         for _ in range(substeps):
-            frozen = self._terms(x[:N].reshape(A, n), x[N:2 * N].reshape(A, n), free) \
-                if self.model_eval == "step" else None
-
-            def f(t, x):
-                q, qd = x[:N], x[N:2 * N]
-                q2, qd2 = q.reshape(A, n), qd.reshape(A, n)
-                Minv, Cb, g, J = frozen or self._terms(q2, qd2, free)
-                rhs = self.servos.torque(q, qd).reshape(A, n) - g - self._friction_of(qd2) \
-                    - (Cb @ qd2[:, :, None])[:, :, 0]
-                xo_dot = ()
-                if self.coupling:
-                    xo_dot, fe = self.coupling(self, t, q2, qd2, x[2 * N:], J)
-                    rhs = rhs + (J.transpose(0, 2, 1) @ np.asarray(fe)[:, :, None])[:, :, 0]
-                qdd = Minv @ rhs[:, :, None]
-                return np.concatenate([qd * freef, qdd.ravel(), xo_dot])
-
             x = rk4_step(f, self.t, x, h)
             self.t += h
         self._set_x(x)
+        if self._c is not None and self.coupling is not None:
+            self.F = self._c.F.copy()
+
+
+class _CPlant:
+    """plant_rhs.c loaded with ctypes: the per-stage work in one call (servo loops, stops, grasp,
+    then scout_codegen's compiled qdd); the RK4 stages stay scout_codegen.integrate.rk4_step."""
+
+    MAX_CH, MAX_ARMS, MAX_N = 16, 4, 8
+
+    def __init__(self, plant: "Plant", robot):
+        import ctypes
+
+        from scout_codegen.compiled import compiled_dynamics
+        lib = _build_rhs()
+        A, n, N = plant.A, plant.n, plant.N
+        if N > self.MAX_CH or A > self.MAX_ARMS or n > self.MAX_N:
+            raise ValueError("plant_rhs.c handles at most 4 arms, 8 joints each, 16 channels")
+        if plant.coupling is not None and not hasattr(plant.coupling, "K"):
+            raise ValueError("the compiled plant knows the GraspedObject coupling only: use "
+                             "model_eval='stage' for another coupling")
+        C, D = self.MAX_CH, ctypes.c_double
+        fields = [("A", ctypes.c_int), ("n", ctypes.c_int), ("N", ctypes.c_int),
+                  ("flexible", ctypes.c_int), ("grasp", ctypes.c_int), ("any_held", ctypes.c_int),
+                  ("nx", ctypes.c_int), ("accel", ctypes.c_void_p), ("kin", ctypes.c_void_p),
+                  ("payload", D * self.MAX_ARMS), ("base", D * (3 * self.MAX_ARMS))]
+        fields += [(f, D * C) for f in ("target", "band", "k", "c", "slope", "stall", "driving",
+                                        "stop_lo", "stop_hi")]
+        fields += [("k_stop", D), ("d_stop", D), ("k_flex", D * C), ("j_rotor", D * C),
+                   ("free", D * C), ("m", D), ("g", D * 3), ("K", D), ("D", D),
+                   ("r", D * (3 * self.MAX_ARMS)), ("x", D * (4 * C + 6)), ("xdot", D * (4 * C + 6)),
+                   ("tau_servo", D * C), ("F", D * (3 * self.MAX_ARMS))]
+        S = type("plant_t", (ctypes.Structure,), {"_fields_": fields})
+        P = S()
+        self.P = P
+        P.A, P.n, P.N, P.flexible = A, n, N, int(plant.flexible)
+        key = (robot.name, robot.spec.digest)
+        if key not in _DYN:                 # compiled_dynamics prints the model (sympy) first
+            _DYN[key] = compiled_dynamics(robot)
+        self._dyn = _DYN[key]
+        P.accel = ctypes.cast(self._dyn._lib.scout_accel_many, ctypes.c_void_p).value
+        v = lambda name: np.ctypeslib.as_array(getattr(P, name))
+        self.v = v
+        v("payload")[:A] = plant.payloads
+        v("base")[:3 * A] = np.concatenate([a.base for a in plant.arms])
+        s = plant.servos
+        for name, val in (("band", s.band), ("k", s.k), ("c", s.c), ("slope", s.slope),
+                          ("stall", s.stall), ("stop_lo", plant.stop_lo), ("stop_hi", plant.stop_hi)):
+            v(name)[:N] = val
+        P.k_stop, P.d_stop = plant.k_stop, plant.d_stop
+        if plant.flexible:
+            v("k_flex")[:N] = plant.k_flex
+            v("j_rotor")[:N] = plant.j_rotor
+        cp = plant.coupling
+        if cp is not None:
+            from .kin import Kinematics
+            self._kin = Kinematics(robot, [a.base for a in plant.arms])
+            P.kin = ctypes.cast(self._kin._fn, ctypes.c_void_p).value
+            P.grasp = 1
+            P.m, P.K, P.D = cp.m, cp.K, cp.D
+            v("g")[:] = cp.g
+            v("r")[:3 * A] = np.asarray(cp.r).ravel()
+        nx = plant.nx_arm + len(plant.xo)
+        P.nx = nx
+        self._target, self._driving, self._free = v("target"), v("driving"), v("free")
+        self._xb = v("x")[:nx]
+        self._ob = v("xdot")[:nx]
+        self._Fv = v("F")[:3 * A]
+        self.A = A
+        fn = lib.plant_rhs
+        fn.argtypes = [ctypes.c_void_p]
+        fn.restype = ctypes.c_int
+        self._fn = fn
+        self._ref = ctypes.addressof(P)
+        xb, ob, ref = self._xb, self._ob, self._ref
+
+        def f(t, x):
+            xb[:] = x
+            if fn(ref):
+                raise FloatingPointError("mass matrix not positive definite")
+            return ob.copy()
+        self.f = f
+
+    @property
+    def F(self) -> np.ndarray:
+        return self._Fv.reshape(self.A, 3)
+
+    def prepare(self, plant: "Plant"):
+        """Copy this step's servo commands and held mask in; returns f(t, x)."""
+        N = plant.N
+        self._target[:N] = plant.servos.target
+        self._driving[:N] = plant.servos.driving
+        if plant._free is not None:
+            self.P.any_held = 1
+            self._free[:N] = plant._free[:N]
+        else:
+            self.P.any_held = 0
+        return self.f
+
+
+_RHS_LIB = None
+_DYN: dict = {}
+
+
+def _build_rhs():
+    """plant_rhs.c compiled into the model cache directory (keyed by its hash), loaded once."""
+    global _RHS_LIB
+    if _RHS_LIB is not None:
+        return _RHS_LIB
+    import ctypes
+    import hashlib
+    import os
+    import subprocess
+    from pathlib import Path
+
+    from scout_codegen.dynamics import cache_dir
+    src = Path(__file__).with_name("plant_rhs.c")
+    key = hashlib.sha256(src.read_bytes()).hexdigest()[:20]
+    d = cache_dir()
+    so = d / f"plant-rhs-{key}.so"
+    if not so.exists():
+        d.mkdir(parents=True, exist_ok=True)
+        tmp = so.with_suffix(f".tmp{os.getpid()}.so")
+        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
+                        "-o", str(tmp), str(src), "-lm"], check=True)
+        os.replace(tmp, so)
+    _RHS_LIB = ctypes.CDLL(str(so))
+    return _RHS_LIB

@@ -46,11 +46,25 @@ class PotBank:
         self.offset = a("offset") + a("offset_error_v")
         self.noise = a("noise_v")
         self.rng = np.random.Generator(np.random.PCG64(seed))
+        self._block = np.zeros((0, len(self.params)))
+        self._i = 0
+
+    def _noise(self) -> np.ndarray:
+        """The next noise row (drawn 1024 rows at a time: the same stream as row by row)."""
+        if self._i >= len(self._block):
+            self._block = self.rng.standard_normal((1024, len(self.params))) * self.noise
+            self._i = 0
+        self._i += 1
+        return self._block[self._i - 1]
 
     def volts(self, q) -> np.ndarray:
-        v = self.offset + self.gain * np.asarray(q, dtype=float)
-        v = v + self.noise * self.rng.standard_normal(v.shape)
-        return np.clip(v, 0.0, AVCC_MV / 1000.0)
+        v = self.gain * np.asarray(q, dtype=float)
+        v += self.offset
+        v += self._noise()
+        np.maximum(v, 0.0, out=v)
+        return np.minimum(v, AVCC_MV / 1000.0, out=v)
 
     def millivolts(self, q) -> np.ndarray:
-        return np.rint(self.volts(q) * 1000.0).astype(np.int64)
+        v = self.volts(q)
+        v *= 1000.0
+        return np.rint(v, out=v).astype(np.int64)

@@ -102,6 +102,7 @@ class ServoBank:
         self._a0 = a("angle_at_min")
         self._p0 = a("pulse_min_us") + a("pulse_error_us")
         self._valid = np.array([p.valid_pulse_us for p in self.params], dtype=float)
+        self._vlo, self._vhi = self._valid[:, 0].copy(), self._valid[:, 1].copy()
         self.pulse_us = np.full(n, np.nan)     # last accepted pulse per servo
         self.target = np.zeros(n)
         self.driving = np.zeros(n, dtype=bool)  # attached and holding a valid pulse
@@ -110,7 +111,8 @@ class ServoBank:
     def command(self, pulse_us, attached) -> None:
         pulse_us = np.asarray(pulse_us, dtype=float)
         attached = np.asarray(attached, dtype=bool)
-        ok = attached & (pulse_us >= self._valid[:, 0]) & (pulse_us <= self._valid[:, 1])
+        ok = attached & (pulse_us >= self._vlo)
+        ok &= pulse_us <= self._vhi
         self.pulse_us = np.where(ok, pulse_us, self.pulse_us)
         self.target = np.where(ok, self._a0 + (pulse_us - self._p0) * self.rpu, self.target)
         self.driving = attached & ~np.isnan(self.pulse_us)
@@ -133,14 +135,35 @@ class ServoBank:
         return -self.stall - s, self.stall - s
 
     def torque(self, q, qd) -> np.ndarray:
+        """Shaft torque at (q, qd): demand() clipped to the motor line (the plant calls this
+        at every RK4 stage, so it is written for few numpy calls)."""
+        e = self.target - q
+        mag = np.abs(e)
+        mag -= self.band
+        on = mag > 0.0
+        on &= self.driving
+        tau = np.copysign(mag, e)
+        tau *= self.k
+        tau -= self.c * qd
+        tau *= on
         s = self.slope * qd
-        tau = self.demand(q, qd)
-        np.maximum(tau, self._neg_stall - s, out=tau)
-        np.minimum(tau, self.stall - s, out=tau)
-        return tau
+        return np.clip(tau, self._neg_stall - s, self.stall - s, out=tau)
 
     def saturated(self, q, qd) -> np.ndarray:
         """Per servo: the demand is beyond the motor line (the servo is stalled or slewing)."""
         lo, hi = self.limits(qd)
         d = self.demand(q, qd)
         return self.driving & ((d <= lo) | (d >= hi))
+
+    def saturated_many(self, pulse_us, attached, q, qd) -> np.ndarray:
+        """saturated() over recorded rows (ticks x servos): the pulse held by each servo, its
+        attached flag, and the shaft's angle and speed at that tick."""
+        pulse_us, q, qd = (np.asarray(a, dtype=float) for a in (pulse_us, q, qd))
+        ok = np.asarray(attached, dtype=bool) & (pulse_us >= self._vlo) & (pulse_us <= self._vhi)
+        target = self._a0 + (pulse_us - self._p0) * self.rpu
+        e = target - q
+        mag = np.abs(e) - self.band
+        d = np.where(ok & (mag > 0), np.copysign(mag, e) * self.k - self.c * qd, 0.0)
+        s = self.slope * qd
+        return ok & ((d <= -self.stall - s) | (d >= self.stall - s))
+

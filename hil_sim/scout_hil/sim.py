@@ -1,11 +1,18 @@
 """Firmware-in-the-loop: the bridge (simulated Mega) and the plant advanced together, tick by tick.
 
-Channel map (must agree with the firmware's pin header): servo i and ADC channel i belong to
-arm i // 3, joint i % 3, arms in the description's order (left, right). Per tick of `tick_us`:
-the pots' millivolts go to the bridge, the bridge runs the firmware for the tick and reports
-the latest pulse per servo, the servos take those pulses, the plant integrates over the tick.
-With `pipeline=True` the plant integrates tick k while the bridge simulates it (both cores
-busy); the servos then see each pulse one tick later. Either way a run is deterministic.
+Channel map (the firmware's pin header, firmware/src/board.h): servo i and ADC channel i belong
+to arm i // 3, joint i % 3, arms in the description's order (left, right). Per tick of `tick_us`:
+the pots' millivolts go to the bridge, the bridge runs the firmware for the tick and reports the
+latest complete pulse per servo, the servos take those pulses, the plant integrates over the tick.
+
+With `pipeline=True` (default) the plant integrates tick k while the bridge simulates it (both
+cores busy); a pulse measured in tick k then drives the servo from tick k+1 on (a servo acts on
+a pulse only once the pulse has ended, so this is the causal order). `pipeline=False` runs them
+one after the other and applies tick k's pulses already during tick k. Either way a run is a
+pure function of its inputs (deterministic).
+
+Arms not simulated (`arms=("left",)`) keep their pots at their start pose; their servo pulses
+are still measured (TickReply) but drive nothing.
 """
 
 from __future__ import annotations
@@ -15,9 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .bridge import Bridge, TickReply
+from .grasp import GraspedObject
 from .plant import ArmPlant, Plant
 from .pot import PotBank, PotParams
 from .servo import ServoBank, ServoParams
+
+F_US = 1e6 / 16e6
 
 
 @dataclass
@@ -26,7 +36,6 @@ class Record:
     t: list = field(default_factory=list)
     q: list = field(default_factory=list)
     qd: list = field(default_factory=list)
-    tau: list = field(default_factory=list)
     pulse_us: list = field(default_factory=list)
     attached: list = field(default_factory=list)
     adc_mv: list = field(default_factory=list)
@@ -41,92 +50,173 @@ def _default_q0(robot, arm) -> np.ndarray:
     return np.array([0.5 * (j.limits[0] + j.limits[1]) for j in robot.joints])
 
 
+def _arm_indices(robot, arms) -> list[int]:
+    names = [a.name for a in robot.arms]
+    if arms is None:
+        return list(range(len(names)))
+    if isinstance(arms, str):
+        arms = names if arms == "both" else [arms]
+    out = []
+    for a in arms:
+        i = names.index(a) if isinstance(a, str) else int(a)
+        if not 0 <= i < len(names):
+            raise ValueError(f"no arm {a!r} (arms: {names})")
+        out.append(i)
+    if sorted(set(out)) != out:
+        raise ValueError("arms must be distinct and in the description's order")
+    return out
+
+
 class HilSim:
     """The firmware ELF on the simulated Mega, closed through the servo, pot and arm models.
 
-    robot: a scout_codegen Robot (default `load_robot("scout3")`); payload: kg at each arm's
-    end effector; numbers: "study" or "datasheet" servo line; q0: start pose per arm;
-    stiffness_scale / damping_scale: every servo's loop stiffness and damping scaled (the
-    sensitivity study); pot_errors / servo_overrides: {(arm, joint): {field: value}} for
-    PotParams (gain_error, offset_error_v) and ServoParams (e.g. pulse_error_us); coupling:
-    see plant.py (the two-arm grasp); the remaining keywords go to Bridge (uart, pace, ...).
+    robot: a scout_codegen Robot (default `load_robot("scout3")`); arms: which arms of the
+    description are simulated (names, indices or "both"; default all); payload: kg at each
+    simulated arm's end effector (lumped into the model), or with `grasp` the mass of one
+    object all simulated arms hold (`grasp=True` or a GraspedObject); numbers: "study" or
+    "datasheet" servo line; q0: start pose per arm of the description; stiffness_scale /
+    damping_scale: every servo's loop stiffness and damping scaled (the sensitivity study);
+    pot_errors / servo_overrides: {(arm, joint): {field: value}} for PotParams and ServoParams;
+    flexible: the flexible-joint plant (needs a description with [flexible]); plant_kw: more
+    Plant options (stops, k_stop, ...); the remaining keywords go to Bridge (uart, pace, ...).
     """
 
-    def __init__(self, elf, robot=None, *, payload=(0.0, 0.0), q0=None, tick_us: int = 1000,
-                 substeps: int = 1, seed: int = 0, numbers: str = "study",
-                 stiffness_scale: float = 1.0, damping_scale: float = 1.0,
-                 pot_errors=None, servo_overrides=None, pipeline: bool = False,
-                 model_eval: str = "step", coupling=None, record: bool = True, **bridge_kw):
+    def __init__(self, elf, robot=None, *, arms=None, payload=(0.0, 0.0), grasp=None, q0=None,
+                 tick_us: int = 1000, substeps: int = 1, seed: int = 0, numbers: str = "study",
+                 stiffness_scale: float = 1.0, damping_scale: float = 1.0, pot_errors=None,
+                 servo_overrides=None, pipeline: bool = True, model_eval: str = "compiled",
+                 flexible: bool = False, record: bool = True, plant_kw=None, **bridge_kw):
         if robot is None:
             from scout_codegen import load_robot
-            robot = load_robot("scout3")
+            robot = load_robot("scout3_flex" if flexible else "scout3")
         self.robot = robot
-        arms_desc = list(robot.arms)
-        if len(payload) != len(arms_desc):
-            raise ValueError(f"one payload per arm ({len(arms_desc)})")
-        arms, params, pots = [], [], []
-        for ai, arm in enumerate(arms_desc):
+        desc = list(robot.arms)
+        self.arm_idx = _arm_indices(robot, arms)
+        n = robot.n
+        self.n = n
+        self.n_ch = len(desc) * n
+        A = len(self.arm_idx)
+        self.q0_all = np.concatenate([_default_q0(robot, a) if q0 is None else
+                                      np.asarray(q0[i], dtype=float) for i, a in enumerate(desc)])
+        if grasp:
+            m = float(payload if np.ndim(payload) == 0 else sum(payload))
+            self.grasp = grasp if isinstance(grasp, GraspedObject) else \
+                GraspedObject(m, gravity=robot.spec.gravity)
+            per_arm = [0.0] * A
+        else:
+            self.grasp = None
+            per_arm = [float(payload)] * A if np.ndim(payload) == 0 else list(payload)
+            if len(per_arm) == len(desc) and A < len(desc):
+                per_arm = [per_arm[i] for i in self.arm_idx]
+            if len(per_arm) != A:
+                raise ValueError(f"one payload per simulated arm ({A})")
+        plant_arms, params, pots = [], [], []
+        for k, ai in enumerate(self.arm_idx):
+            arm = desc[ai]
             for ji, joint in enumerate(robot.joints):
                 over = (servo_overrides or {}).get((ai, ji), {})
                 params.append(ServoParams.from_joint(joint, numbers, stiffness_scale=stiffness_scale,
                                                      damping_scale=damping_scale, **over))
+            plant_arms.append(ArmPlant(arm.name, robot.with_payload(per_arm[k]),
+                                       self.q0_all[ai * n:(ai + 1) * n], arm.base))
+        for ai in range(len(desc)):
+            for ji, joint in enumerate(robot.joints):
                 pots.append(PotParams.from_joint(joint, **(pot_errors or {}).get((ai, ji), {})))
-            start = _default_q0(robot, arm) if q0 is None else np.asarray(q0[ai], dtype=float)
-            arms.append(ArmPlant(arm.name, robot.with_payload(payload[ai]), start, arm.base))
-        self.plant = Plant(arms, ServoBank(params), PotBank(pots, seed=seed), model_eval=model_eval,
-                           coupling=coupling)
-        self.n_servo = self.plant.N
+        self.pots = PotBank(pots, seed=seed)
+        self.plant = Plant(plant_arms, ServoBank(params), None, model_eval=model_eval,
+                           coupling=self.grasp, flexible=flexible, **(plant_kw or {}))
+        self._ch = np.concatenate([np.arange(ai * n, (ai + 1) * n) for ai in self.arm_idx])
+        self._q_all = self.q0_all.copy()
         if tick_us <= 0 or substeps < 1:
             raise ValueError("tick_us > 0 and substeps >= 1")
         self.bridge = Bridge(elf, **bridge_kw)
         self.cycles = int(round(tick_us * self.bridge.f_cpu / 1e6))
         self.dt = self.cycles / self.bridge.f_cpu
+        self._us = 1e6 / self.bridge.f_cpu
         self.substeps = substeps
+        if self.grasp is not None:
+            self.substeps = max(substeps, self.grasp.substeps(self.dt, len(self.arm_idx)))
         self.pipeline = pipeline
         self.record = Record() if record else None
         self.k = 0
         self.last: TickReply | None = None
+        self.resets: list[tuple[int, int, int]] = []      # (cycle, kind, MCUSR) of every reset
+        self.on_reply = None                              # callable(sim, reply) after each tick
+        self._adc = self.adc_mv()
+        self._last_key = None
+        self._stream = self.bridge.uart_mode == "stream"
+        self._resets: list[tuple[int, str]] = []
         if pipeline:
-            self.bridge.send_tick(self.plant.adc_mv(), self.cycles)
+            self.bridge.send_tick(self._adc, self.cycles)
 
     @property
     def t(self) -> float:
         return self.k * self.dt
 
+    def adc_mv(self) -> np.ndarray:
+        """Millivolts of all pot channels (arms not simulated: their start pose)."""
+        self._q_all[self._ch] = self.plant._x[:self.plant.N]
+        return self.pots.millivolts(self._q_all)
+
     def _apply(self, r: TickReply) -> None:
-        us = 1e6 / self.bridge.f_cpu
-        sv = r.servos[:self.n_servo]
-        pulse = np.array([s.width_cycles * us for s in sv])
-        attached = np.array([s.flags & 1 for s in sv], dtype=bool)
-        self.plant.command(pulse, attached)
+        sv = r.servos
+        key = [(sv[c][1], sv[c][3] & 1) for c in self._ch]
+        if key != self._last_key:          # pulses change at most once per 20 ms frame
+            self._last_key = key
+            self._pulse = np.array([k[0] for k in key], dtype=float) * self._us
+            self._attached = np.array([k[1] for k in key], dtype=bool)
+            self.plant.command(self._pulse, self._attached)
+        pulse, attached = self._pulse, self._attached
+        if r.resets:
+            self.resets.extend(r.resets)
         if self.record is not None:
             rec = self.record
-            q, qd = self.plant.q, self.plant.qd
             rec.t.append(self.t)
-            rec.q.append(q)
-            rec.qd.append(qd)
-            rec.tau.append(self.plant.servos.torque(q, qd))
+            rec.q.append(self.plant._x[:self.plant.N].copy())
+            rec.qd.append(self.plant.qd)
             rec.pulse_us.append(pulse)
             rec.attached.append(attached)
+            rec.adc_mv.append(self._adc)
 
-    def step(self, uart_in: bytes = b"", reset_at: int | None = None) -> TickReply:
+    def schedule_reset(self, cycle: int, kind: str = "pin") -> None:
+        """A reset at an absolute CPU cycle (in a tick not yet sent): "pin" or "watchdog"."""
+        first = (self.k + 1 if self.pipeline else self.k) * self.cycles
+        if cycle < first:
+            raise ValueError(f"cycle {cycle} is in a tick already sent (next starts at {first})")
+        self._resets.append((int(cycle), kind))
+        self._resets.sort()
+
+    def _reset_for(self, j: int):
+        """(reset_at, kind) for tick index j from schedule_reset, or (None, "pin")."""
+        if self._resets and self._resets[0][0] < (j + 1) * self.cycles:
+            c, kind = self._resets.pop(0)
+            return c - j * self.cycles, kind
+        return None, "pin"
+
+    def step(self, uart_in: bytes = b"", reset_at: int | None = None,
+             reset_kind: str = "pin") -> TickReply:
         """One tick. With pipelining, uart_in and reset_at go into the next tick sent."""
+        if reset_at is None and self._resets:
+            reset_at, reset_kind = self._reset_for(self.k + 1 if self.pipeline else self.k)
         if self.pipeline:
             self.plant.step(self.dt, self.substeps)
             r = self.bridge.recv_reply()
             self.k += 1
             self._apply(r)
-            adc = self.plant.adc_mv()
-            self.bridge.send_tick(adc, self.cycles, uart_in, reset_at)
+            self._adc = self.adc_mv()
+            if reset_at is None and (not uart_in or self._stream):
+                self.bridge.send_tick_fast(self._adc.tolist(), self.cycles, bytes(uart_in))
+            else:
+                self.bridge.send_tick(self._adc, self.cycles, uart_in, reset_at, reset_kind)
         else:
-            adc = self.plant.adc_mv()
-            r = self.bridge.tick(adc, self.cycles, uart_in, reset_at)
+            r = self.bridge.tick(self._adc, self.cycles, uart_in, reset_at, reset_kind)
             self._apply(r)
             self.plant.step(self.dt, self.substeps)
             self.k += 1
-        if self.record is not None:
-            self.record.adc_mv.append(adc)
+            self._adc = self.adc_mv()
         self.last = r
+        if self.on_reply is not None:
+            self.on_reply(self, r)
         return r
 
     def run(self, seconds: float, on_tick=None) -> None:

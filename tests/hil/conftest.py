@@ -32,3 +32,18 @@ def test_fw(tmp_path_factory) -> Path:
     subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DF_CPU=16000000UL", "-Os", "-Wall",
                     "-Wextra", "-Werror", "-o", str(out), str(FW_SRC)], check=True)
     return out
+
+
+@pytest.fixture(scope="session")
+def scout_elf() -> Path:
+    """The real firmware (firmware/, law psa1), built by its own make rule into build/hil/fw
+    (a directory of its own, so a concurrent `make firmware` cannot race this one)."""
+    if not shutil.which("avr-gcc"):
+        pytest.fail("avr-gcc missing: run `make deps` (as root)")
+    proc = subprocess.run(["make", "-s", "firmware", "LAW=psa1", "BUILD=build/hil/fw"], cwd=REPO,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
+    elf = REPO / "build" / "hil" / "fw" / "firmware" / "scout.elf"
+    assert elf.exists()
+    return elf

@@ -331,3 +331,20 @@ def test_pacing_to_wall_time(bridge_exe, test_fw):
             b.tick(IDLE_MV, 10 * MS)               # 1 s simulated at 4x real time
         wall = time.perf_counter() - t0
     assert 0.24 < wall < 0.6
+
+
+def test_injected_watchdog_reset(bridge_exe, test_fw):
+    """A TICK can inject a watchdog time-out (reset_at bits 24..31 = 1): the core resets with
+    MCUSR.WDRF, reported as kind watchdog, exactly as simavr's own watchdog reset."""
+    with start(bridge_exe, test_fw) as b:
+        boot(b)
+        r = b.tick(IDLE_MV, MS, reset_at=100, reset_kind="watchdog")
+        assert len(r.resets) == 1
+        cycle, kind, mcusr = r.resets[0]
+        assert kind == RESET_WATCHDOG and mcusr & MCUSR_WDRF and not mcusr & MCUSR_EXTRF
+        out = bytes(r.uart_out)
+        while len(out) < 5:
+            out += b.tick(IDLE_MV).uart_out
+        assert out == b"BOOT" + bytes([MCUSR_WDRF])
+        with pytest.raises(ValueError):
+            b.tick(IDLE_MV, MS, reset_at=10, reset_kind="brownout")

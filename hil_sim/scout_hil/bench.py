@@ -1,0 +1,469 @@
+"""`python -m scout_hil.bench`: the simulator's figures, to build/bench/hil.md and hil.json.
+
+Sections (all by default; `--only speed,laws,...`):
+  speed        plant cost per step, lockstep tick cost, bridge speed on the real firmware,
+               simulated seconds per wall second of the 3 s two-arm run
+  laws         the firmware's own control-update cost (SCOUT_TELEMETRY.cycles, SCOUT_STATUS
+               .cycles_max, marker pins) per law configuration, each built by
+               `make firmware LAW=... BUILD=build/hil/fw-LAW`, in the closed loop
+  table        peak errors, one arm 0.09 kg / both arms 0.3 kg: both actuator mappings x both
+               servo number sets
+  capacity     load-carrying capacity by bisection, same grid
+  sensitivity  capacity with the servo loop's stiffness and damping at -20 % / +20 %
+  flexible     the flexible-joint plant on the study's two cases
+  reset        warm resume after a watchdog reset between pulses and during them
+Wall-clock figures depend on the machine's load (printed beside them); CPU times are given too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")    # BLAS threads spin on a 2-core machine
+
+import numpy as np  # noqa: E402
+
+from . import experiment as ex  # noqa: E402
+from .bridge import Bridge  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+LAWS = ["psa1", "psa1x4", "psa1g40", "psa1g40q", "closed"]
+SECTIONS = ["speed", "laws", "table", "capacity", "sensitivity", "flexible", "reset"]
+TEST_FW = REPO / "tests" / "hil" / "fw" / "hil_testfw.c"
+
+
+def children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+BUILD_ROOT = Path("build") / "hil"       # BUILD_ROOT/fw-LAW (relative to the repository)
+NO_BUILD = False
+
+
+def build_firmware(law: str) -> tuple[Path, dict]:
+    build = BUILD_ROOT / f"fw-{law}"
+    if NO_BUILD:
+        elf = (REPO / build / "firmware" / "scout.elf")
+        info = {"law": law, "built": elf.exists(), "elf": str(elf)}
+        if not elf.exists():
+            info["error"] = "no ELF (--no-build)"
+        return elf, info
+    proc = subprocess.run(["make", "-s", "firmware", f"LAW={law}", f"BUILD={build}"], cwd=REPO,
+                          capture_output=True, text=True)
+    info = {"law": law, "built": proc.returncode == 0}
+    m = re.search(r"flash (\d+) B .* static RAM (\d+) B", proc.stdout)
+    if m:
+        info["flash_bytes"], info["ram_bytes"] = int(m.group(1)), int(m.group(2))
+    info["elf"] = str(build / "firmware" / "scout.elf")
+    if proc.returncode:
+        info["error"] = (proc.stderr.strip().splitlines() or ["?"])[-1]
+    return REPO / build / "firmware" / "scout.elf", info
+
+
+def test_firmware() -> Path:
+    out = REPO / "build" / "hil" / "bench" / "hil_testfw.elf"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["avr-gcc", "-mmcu=atmega2560", "-DF_CPU=16000000UL", "-Os", "-o", str(out),
+                    str(TEST_FW)], check=True)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+
+def plant_costs() -> dict:
+    from .grasp import GraspedObject
+    from .plant import ArmPlant, Plant
+    from .servo import ServoBank, ServoParams
+    out = {}
+    q0 = ex.start_pose()
+    for name, rname, arms, grasp, flex in (("one arm, rigid", "scout3", 1, False, False),
+                                           ("two arms, rigid", "scout3", 2, False, False),
+                                           ("two arms, grasp", "scout3", 2, True, False),
+                                           ("two arms, flexible, grasp", "scout3_flex", 2, True, True)):
+        r = ex.robot_of(rname)
+        pa = [ArmPlant(a.name, r.with_payload(0.0 if grasp else 0.09), q0[i], a.base)
+              for i, a in enumerate(r.arms[:arms])]
+        sv = ServoBank([ServoParams.from_joint(j) for _ in pa for j in r.joints])
+        p = Plant(pa, sv, None, coupling=GraspedObject(0.3) if grasp else None, flexible=flex)
+        p.command([s.angle_to_pulse(x) for s, x in zip(sv.params, p.theta + 0.2)], [True] * sv.n)
+        for _ in range(50):
+            p.step(1e-3)
+        t = time.process_time()
+        for _ in range(2000):
+            p.step(1e-3)
+        out[name] = round((time.process_time() - t) / 2000 * 1e6, 1)
+    return out
+
+
+def lockstep_tick(fw: Path, seconds: float = 3.0) -> dict:
+    c0 = children_cpu()
+    with Bridge(fw, uart="stream") as b:
+        adc = np.array([2500] * 6)
+        for _ in range(20):
+            b.tick(adc)
+        n = int(seconds * 1000)
+        t0, p0 = time.perf_counter(), time.process_time()
+        for _ in range(n):
+            b.tick(adc)
+        wall, py = time.perf_counter() - t0, time.process_time() - p0
+    return {"firmware": fw.name, "ticks": n, "tick_wall_us": round(wall / n * 1e6, 1),
+            "driver_cpu_us": round(py / n * 1e6, 1),
+            "bridge_cpu_us": round((children_cpu() - c0) / n * 1e6, 1)}
+
+
+def bridge_speed(elf: Path, seconds: float = 3.0) -> dict:
+    c0 = children_cpu()
+    with Bridge(elf, uart="stream") as b:
+        adc = np.array([2500, 1500, 3500, 2500, 1500, 3500])
+        t0 = time.perf_counter()
+        for _ in range(int(seconds * 1000)):
+            b.tick(adc)
+        wall = time.perf_counter() - t0
+    cpu = children_cpu() - c0
+    return {"firmware": str(elf), "state": "idle (no run, no host)",
+            "simulated_s": seconds, "wall_s": round(wall, 3),
+            "effective_MHz_bridge_cpu": round(seconds * 16 / cpu, 1),
+            "bridge_cpu_us_per_tick": round(cpu / seconds / 1000 * 1e6, 1)}
+
+
+def timed_run(elf, **kw) -> dict:
+    c0, p0 = children_cpu(), time.process_time()
+    r = ex.run_line(elf, keep=False, **kw)
+    cpu_b, cpu_p = children_cpu() - c0, time.process_time() - p0
+    ticks = r.sim_s * 1000
+    return {"case": kw.get("case"), "payload": kw.get("payload"), "simulated_s": round(r.sim_s, 3),
+            "wall_s": round(r.wall_s, 3), "x_real_time": round(r.sim_s / r.wall_s, 2),
+            "python_cpu_us_per_tick": round(cpu_p / ticks * 1e6, 1),
+            "bridge_cpu_us_per_tick": round(cpu_b / ticks * 1e6, 1),
+            "x_real_time_if_bridge_alone_on_a_core": round(r.sim_s / cpu_b, 2),
+            "x_real_time_if_python_alone_on_a_core": round(r.sim_s / cpu_p, 2)}
+
+
+def speed(elf) -> dict:
+    fw = test_firmware()
+    res = {"load_average_before": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count(),
+           "plant_step_cpu_us": plant_costs(),
+           "lockstep_tick_test_firmware": lockstep_tick(fw),
+           "bridge_real_firmware": bridge_speed(elf)}
+    w0 = time.perf_counter()
+    ex.run_line(elf, case="both", payload=0.3, settle=0.0, keep=False)   # warm-up: model, IK, dialect
+    res["first_run_wall_s"] = round(time.perf_counter() - w0, 2)
+    res["two_arm_run_real_firmware"] = timed_run(elf, case="both", payload=0.3, settle=1.0)
+    # the simulator's own ceiling: the same plant and lockstep with a firmware that sleeps
+    from .sim import HilSim
+    c0, p0, w0 = children_cpu(), time.process_time(), time.perf_counter()
+    with HilSim(fw, ex.robot_of(), q0=ex.start_pose(), payload=0.3, grasp=True, record=False) as sim:
+        sim.run(3.0)
+    w = time.perf_counter() - w0
+    res["two_arm_3s_test_firmware"] = {"simulated_s": 3.0, "wall_s": round(w, 3),
+                                       "x_real_time": round(3.0 / w, 2),
+                                       "python_cpu_us_per_tick": round((time.process_time() - p0) / 3000 * 1e6, 1),
+                                       "bridge_cpu_us_per_tick": round((children_cpu() - c0) / 3000 * 1e6, 1)}
+    res["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
+    return res
+
+
+# ---------------------------------------------------------------------------------------------
+
+def law_costs(laws) -> list:
+    rows = []
+    for law in laws:
+        elf, info = build_firmware(law)
+        if not info["built"]:
+            rows.append(info)
+            continue
+        marks = {0: [], 1: []}
+        rise = {}
+
+        def on_reply(sim, r, rise=rise, marks=marks):
+            for cyc, idx, level in r.markers:
+                if level:
+                    rise[idx] = cyc
+                elif idx in rise:
+                    marks.setdefault(idx, []).append(cyc - rise.pop(idx))
+
+        r = ex.run_line(elf, case="both", payload=0.3, settle=0.5, on_reply=on_reply)
+        tel = r.tel
+        run = (tel["state"] == 3) | (tel["state"] == 5)
+        cyc = tel["cycles"][run]
+        info.update({
+            "update_cycles_median": int(statistics.median(cyc)), "update_cycles_max": int(cyc.max()),
+            "status_cycles_max": r.cycles_max, "update_ms_max": round(float(cyc.max()) / 16000, 2),
+            "law_cycles_marker_max": max(marks.get(1) or [0]),
+            "update_cycles_marker_max": max(marks.get(0) or [0]),
+            "overruns": r.overruns, "cpu_load_at_50ms": round(float(cyc.max()) / 800000, 3),
+            "peak_err_true_mm": round(1e3 * r.peak_err_true, 1),
+            "peak_err_meas_mm": round(1e3 * r.peak_err_meas, 1),
+            "final_err_mm": round(1e3 * r.final_err, 1), "x_real_time": round(r.sim_s / r.wall_s, 2)})
+        rows.append(info)
+        print(f"  law {law}: {info}", flush=True)
+    return rows
+
+
+def table(elf) -> list:
+    rows = []
+    for servo_set in ("study", "datasheet"):
+        for act in ("speed", "stiffness"):
+            for case, m in (("one", 0.09), ("both", 0.3)):
+                r = ex.run_line(elf, case=case, payload=m, servo_set=servo_set, act_mode=act,
+                                keep=False, settle=1.0)
+                s = r.summary()
+                s.update(servo_set=servo_set, act_mode=act, study_peak=ex.STUDY_PEAK[case])
+                rows.append(s)
+                print(f"  {servo_set} {act} {case} {m}: peak {s['peak_err_true']} ok {s['ok']}", flush=True)
+    return rows
+
+
+def capacities(elf, grid, tol) -> list:
+    rows = []
+    for label, kw in grid:
+        for case in ("one", "both"):
+            start = 0.09 if case == "one" else 0.3
+            c = ex.capacity(elf, case=case, start=start, tol=tol, settle=0.5, **kw)
+            c.update(label=label, **{k: v for k, v in kw.items()})
+            rows.append(c)
+            print(f"  capacity {label} {case}: {c['capacity']} kg ({len(c['runs'])} runs)", flush=True)
+    return rows
+
+
+def flexible(elf) -> list:
+    rows = []
+    for case, m in (("one", 0.09), ("both", 0.3)):
+        s = ex.run_line(elf, case=case, payload=m, flexible=True, keep=False).summary()
+        rows.append(s)
+    return rows
+
+
+def resets(elf) -> dict:
+    out = {}
+    runs = {}
+    for name, phase in (("between_pulses", 5000), ("during_pulses", 1000)):
+        rises = set()
+
+        def hook(sim, rep, rises=rises):
+            rises.add(rep.servos[0].last_rise)
+        r = ex.run_line(elf, case="both", payload=0.3, reset_at=1.5, reset_phase_us=phase,
+                        settle=0.3, on_reply=hook)
+        rs = sorted(x for x in rises if x)
+        gaps = np.diff(rs) / 16e3
+        (cycle, kind, mcusr), = r.events["resets"]
+        t_r = cycle / 16e6
+        rec = r.rec
+        k = np.searchsorted(rec["t"], t_r)
+        P = rec["pulse_us"]
+        det = ~rec["attached"][k:].all(axis=1)
+        runs[name] = (rec, k)
+        z = ex._ee_many(ex.robot_of(), 0, rec["q"][k:k + 150, :3])[:, 2]
+        out[name] = {"reset_s": round(t_r, 4), "kind": kind, "mcusr": mcusr,
+                     "pulse_change_us_max": round(float(np.max(np.abs(P[k:] - P[k - 1]))), 3),
+                     "first_reply_pulse_us": P[k].round(2).tolist(),
+                     "servos_limp_ms": int(det.sum()),
+                     "longest_pulse_gap_ms": round(float(gaps.max()), 2),
+                     "ee_z_change_150ms_mm": round(1e3 * float(z[-1] - z[0]), 2)}
+    (ra, ka), (rb, kb) = runs["between_pulses"], runs["during_pulses"]
+    n = 100
+    d = np.abs(rb["q"][kb:kb + n] - ra["q"][ka:ka + n]).max(axis=0)
+    out["runt_effect_rad_100ms"] = d.round(4).tolist()
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+
+def write(res: dict, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "hil.json").write_text(json.dumps(res, indent=2, default=_jsonable) + "\n")
+    (out / "hil.md").write_text(markdown(res))
+
+
+def _jsonable(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, bytes):
+        return o.hex()
+    return str(o)
+
+
+def _mm(x):
+    return "-" if x is None else f"{1e3 * x:.1f}"
+
+
+def markdown(res: dict) -> str:
+    L = ["# Firmware-in-the-loop simulator (hil_sim): figures", "",
+         f"Written by `python -m scout_hil.bench` on {res.get('date', '?')}; firmware "
+         f"`{res.get('elf', '?')}` (law psa1 unless stated). Study's experiment setup: line_traj "
+         "in 20 waypoints over 3 s, law every 50 ms, ACT_MODE 0 (speed map) unless stated, "
+         "waypoints handed off ahead (WP_HANDOFF 0), no feed-forward; 'one' = left arm alone with "
+         "a point mass at its end effector; 'both' = both arms holding one object through stiff "
+         "spring-dampers (grasp.py). Errors: 'meas' = the firmware's telemetry angles through the "
+         "FK, 'true' = the plant's, both against line_traj, peak over 0..3 s; 'final' = true, at "
+         "the end of the settle time. Success (capacity): DONE, true peak < 40 mm, final < 20 mm.", ""]
+    sp = res.get("speed")
+    if sp:
+        L += ["## Speed", "",
+              f"Load average {sp['load_average_before']} -> {sp['load_average_after']} on "
+              f"{sp['cpus']} CPUs (other jobs share the machine: wall figures are noisy).", "",
+              "| figure | value |", "|---|---|"]
+        r = sp["two_arm_run_real_firmware"]
+        L += [f"| 3 s two-arm run (both arms, 0.3 kg, real firmware psa1; whole run = boot + upload "
+              f"+ 3 s + 1 s settle = {r['simulated_s']} s simulated) | **{r['x_real_time']} x real "
+              f"time** (wall {r['wall_s']} s) |",
+              f"| same run, CPU per 1 ms tick: bridge (simavr + firmware) / Python (plant, lockstep, "
+              f"client) | {r['bridge_cpu_us_per_tick']} us / {r['python_cpu_us_per_tick']} us |",
+              f"| same run, bound by each side alone on its own core | bridge {r['x_real_time_if_bridge_alone_on_a_core']} x, "
+              f"Python {r['x_real_time_if_python_alone_on_a_core']} x |"]
+        t = sp["two_arm_3s_test_firmware"]
+        L += [f"| first run of a process (one-time set-up: model, IK, dialect; 3.2 s simulated) | "
+              f"{sp.get('first_run_wall_s')} s wall |"]
+        L += [f"| 3 s two-arm closed loop with a firmware that sleeps (tests/hil/fw): the simulator's "
+              f"own ceiling | {t['x_real_time']} x real time |"]
+        lt = sp["lockstep_tick_test_firmware"]
+        L += [f"| lockstep tick (1 ms, idle test firmware): wall / driver CPU / bridge CPU | "
+              f"{lt['tick_wall_us']} / {lt['driver_cpu_us']} / {lt['bridge_cpu_us']} us |"]
+        b = sp["bridge_real_firmware"]
+        L += [f"| bridge alone, real firmware idle (no host): effective clock | "
+              f"{b['effective_MHz_bridge_cpu']} MHz of bridge CPU ({b['bridge_cpu_us_per_tick']} us per 1 ms tick) |"]
+        for k, v in sp["plant_step_cpu_us"].items():
+            L += [f"| plant, one 1 ms RK4 step, {k} | {v} us CPU |"]
+        L += [""]
+    laws = res.get("laws")
+    if laws:
+        L += ["## Control-update cost per law (firmware's own report, closed loop, both arms 0.3 kg)",
+              "", "| law | flash B | RAM B | update cycles median / max (telemetry) | status cycles_max "
+              "| law cycles (PA1 marker) max | ms max | load at 50 ms | overruns | peak err true / meas mm "
+              "| final mm | x real time |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in laws:
+            if not r.get("built"):
+                L += [f"| {r['law']} | not built: {r.get('error')} |"]
+                continue
+            L += [f"| {r['law']} | {r.get('flash_bytes')} | {r.get('ram_bytes')} | "
+                  f"{r['update_cycles_median']} / {r['update_cycles_max']} | {r['status_cycles_max']} | "
+                  f"{r['law_cycles_marker_max']} | {r['update_ms_max']} | {r['cpu_load_at_50ms']} | "
+                  f"{r['overruns']} | {r['peak_err_true_mm']} / {r['peak_err_meas_mm']} | "
+                  f"{r['final_err_mm']} | {r['x_real_time']} |"]
+        L += [""]
+    tb = res.get("table")
+    if tb:
+        L += ["## Peak end-effector errors (study: one arm 0.09 kg 14 mm, both arms 0.3 kg < 20 mm)", "",
+              "| servo numbers | mapping | case | kg | peak meas mm | peak true mm | study mm | final mm "
+              "| servo on motor line % | stalled at end | success |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for s in tb:
+            L += [f"| {s['servo_set']} | {s['act_mode']} | {s['case']} | {s['payload']} | "
+                  f"{_mm(s['peak_err_meas'])} | {_mm(s['peak_err_true'])} | {_mm(s['study_peak'])} | "
+                  f"{_mm(s['final_err'])} | {'-' if s['sat_fraction'] is None else round(100 * s['sat_fraction'])} | "
+                  f"{','.join(s['stalled']) or '-'} | {s['ok']} |"]
+        L += [""]
+    for key, title in (("capacity", "Load-carrying capacity (bisection over payload)"),
+                       ("sensitivity", "Capacity sensitivity to the servo loop's stiffness and damping "
+                                       "(study numbers, speed mapping)")):
+        rows = res.get(key)
+        if not rows:
+            continue
+        L += [f"## {title}", "", "| configuration | one arm kg | both arms kg | both / one | more than doubles |",
+              "|---|---|---|---|---|"]
+        by = {}
+        for c in rows:
+            by.setdefault(c["label"], {})[c["case"]] = c
+        for label, d in by.items():
+            one, both = d.get("one", {}).get("capacity"), d.get("both", {}).get("capacity")
+            ratio = (both / one) if one and both else None
+            L += [f"| {label} | {one if one is not None else d.get('one', {}).get('note', '-')} | "
+                  f"{both if both is not None else d.get('both', {}).get('note', '-')} | "
+                  f"{'-' if ratio is None else f'{ratio:.2f}'} | "
+                  f"{'-' if ratio is None else ('yes' if ratio > 2 else 'no')} |"]
+        L += ["", f"Bisection tolerance {rows[0].get('tol')} kg; every trial is a full firmware run "
+              "(hil.json lists them with their errors).", ""]
+    fx = res.get("flexible")
+    if fx:
+        L += ["## Flexible-joint plant (scout3_flex: rotor 0.05 kg m^2, spring 100 N m/rad)", "",
+              "| case | kg | peak meas mm | peak true mm | final mm | success |", "|---|---|---|---|---|---|"]
+        for s in fx:
+            L += [f"| {s['case']} | {s['payload']} | {_mm(s['peak_err_meas'])} | {_mm(s['peak_err_true'])} "
+                  f"| {_mm(s['final_err'])} | {s['ok']} |"]
+        L += [""]
+    rs = res.get("reset")
+    if rs:
+        L += ["## Watchdog reset 1.5 s into the two-arm motion", "",
+              "| instant | pulse change after (us, max) | longest rise-to-rise gap (L1) | servos "
+              "without a pulse beyond the 30 ms attach window | end-effector z change in 150 ms (mm) |",
+              "|---|---|---|---|---|"]
+        for k in ("between_pulses", "during_pulses"):
+            v = rs[k]
+            L += [f"| {k.replace('_', ' ')} ({v['reset_s']} s) | {v['pulse_change_us_max']} | "
+                  f"{v.get('longest_pulse_gap_ms')} ms | {v['servos_limp_ms']} ms | "
+                  f"{v['ee_z_change_150ms_mm']} |"]
+        L += ["", f"A reset during the pulses cuts them (runt pulse: the hardware floats every pin): "
+              f"joint difference to the clean reset within 100 ms {rs['runt_effect_rad_100ms']} rad.", ""]
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None) -> int:
+    global BUILD_ROOT, NO_BUILD
+    ap = argparse.ArgumentParser(prog="python -m scout_hil.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(REPO / "build" / "bench"))
+    ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections")
+    ap.add_argument("--laws", default=",".join(LAWS))
+    ap.add_argument("--tol", type=float, default=0.005, help="capacity bisection tolerance, kg")
+    ap.add_argument("--fw-root", default=str(BUILD_ROOT),
+                    help="firmware builds go to FW_ROOT/fw-LAW (default build/hil)")
+    ap.add_argument("--no-build", action="store_true",
+                    help="use the ELFs already in FW_ROOT/fw-LAW (do not run make)")
+    a = ap.parse_args(argv)
+    BUILD_ROOT, NO_BUILD = Path(a.fw_root), a.no_build
+    out = Path(a.out)
+    only = [s for s in a.only.split(",") if s]
+    bad = set(only) - set(SECTIONS)
+    if bad:
+        ap.error(f"unknown sections {sorted(bad)}")
+    elf, info = build_firmware("psa1")
+    if not info["built"]:
+        print(f"scout_hil.bench: make firmware failed: {info.get('error')}", file=sys.stderr)
+        return 1
+    prev = out / "hil.json"
+    res = json.loads(prev.read_text()) if prev.exists() and set(only) != set(SECTIONS) else {}
+    res.update(date=time.strftime("%Y-%m-%d %H:%M"), elf=str(elf))
+    t0 = time.perf_counter()
+    for sec in only:
+        print(f"scout_hil.bench: {sec} ...", flush=True)
+        if sec == "speed":
+            res["speed"] = speed(elf)
+        elif sec == "laws":
+            res["laws"] = law_costs([x for x in a.laws.split(",") if x])
+        elif sec == "table":
+            res["table"] = table(elf)
+        elif sec == "capacity":
+            grid = [(f"{ss} numbers, {am} mapping", {"servo_set": ss, "act_mode": am})
+                    for ss in ("study", "datasheet") for am in ("speed", "stiffness")]
+            res["capacity"] = capacities(elf, grid, a.tol)
+        elif sec == "sensitivity":
+            grid = [("nominal (stall at 40 us, damping 0.02 N m s/rad)", {})]
+            grid += [(f"stiffness x {s}", {"stiffness_scale": s}) for s in (0.8, 1.2)]
+            grid += [(f"damping x {s}", {"damping_scale": s}) for s in (0.8, 1.2)]
+            res["sensitivity"] = capacities(elf, grid, a.tol)
+        elif sec == "flexible":
+            res["flexible"] = flexible(elf)
+        elif sec == "reset":
+            res["reset"] = resets(elf)
+        write(res, out)
+    res["bench_wall_s"] = round(time.perf_counter() - t0, 1)
+    write(res, out)
+    print((out / "hil.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

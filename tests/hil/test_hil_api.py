@@ -1,0 +1,76 @@
+"""scout_hil.start(): the pty run in its thread, the stream port on simulated time, the command."""
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import serial
+
+import scout_hil
+from scout_hil.api import SimSerial
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_stream_port_is_on_simulated_time(bridge_exe, test_fw):
+    with scout_hil.start(test_fw, uart="stream", bridge=bridge_exe) as run:
+        s = run.stream
+        assert isinstance(s, SimSerial) and run.port is None
+        assert s.now() == 0.0
+        s.timeout = None
+        assert s.read(5) == b"BOOT\x01"            # reading advanced the simulation
+        t = s.now()
+        assert 0 < t < 0.05
+        s.timeout = 0
+        assert s.read(1) == b"" and s.now() == pytest.approx(t + 1e-3)   # one tick, nothing
+        s.write(b"xyz")
+        s.timeout = 0.05
+        assert s.read(3) == b"xyz"                  # the echo, within the timeout
+        s.advance(0.1)
+        assert s.in_waiting == 0
+        assert s.now() == pytest.approx(run.time)
+    assert not run.alive
+    run.stop()                                      # idempotent
+
+
+def test_pty_run_in_background(bridge_exe, test_fw):
+    run = scout_hil.start(test_fw, uart="pty", pace=0, bridge=bridge_exe)
+    try:
+        assert run.port.startswith("/dev/pts/") and run.alive
+        port = serial.Serial(run.port, 115200, timeout=2.0)
+        time.sleep(0.1)
+        port.reset_input_buffer()                   # the boot banner may or may not be there
+        port.write(b"hello")
+        assert port.read(5) == b"hello"
+        port.close()
+        t = run.time
+        time.sleep(0.2)
+        assert run.time > t                         # keeps running by itself
+    finally:
+        run.stop()
+    assert not run.alive and run.error is None
+
+
+def test_pty_stops_when_client_leaves(bridge_exe, test_fw):
+    with scout_hil.start(test_fw, uart="pty", pace=0, client_timeout=0.5, bridge=bridge_exe) as run:
+        port = serial.Serial(run.port, 115200, timeout=2.0)
+        time.sleep(0.1)
+        port.reset_input_buffer()
+        port.write(b"hi")
+        assert port.read(2) == b"hi"
+        port.close()
+        assert run.wait(20.0)                       # the thread ended by itself
+        assert run.error is None and run.time > 0.5
+
+
+def test_command_line(bridge_exe, test_fw):
+    env = dict(os.environ, PYTHONPATH=str(REPO / "hil_sim") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-m", "scout_hil", str(test_fw), "--pace", "0", "--seconds",
+                        "0.5", "--arms", "left", "--payload", "0.09"], capture_output=True, text=True,
+                       timeout=120, env=env, cwd=REPO)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("scout_hil: UART0 on /dev/pts/")
+    assert "0.500 s simulated" in p.stderr
