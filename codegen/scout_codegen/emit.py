@@ -44,6 +44,8 @@ class LawProgram:
     select: list             # state indices that choose the region (nearest point)
     points: list             # the region centres in those coordinates
     table: object            # grid laws: the GridPSALaw whose tables the gain reads, else None
+    gravity: Program         # g(q) alone (scout_law_uadd), its outputs below
+    gravity_out: list
     helpers_c: str           # helper functions the expressions call (Coulomb tables)
     helpers_py: str
     nj: int
@@ -260,6 +262,9 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
     xs = [sp.Symbol(f"x[{i}]", real=True) for i in range(nx)]
     xd = [sp.Symbol(f"xdes[{i}]", real=True) for i in range(nx)]
     M, C, g = _state_functions(prog, robot, xs)
+    gprog = Program(prefix="g")
+    g_only = _state_functions(gprog, robot, xs)[2]
+    gprog.prune(g_only)
     meta = {"law": law_name, "robot": robot.name, "payload_kg": robot.payload}
     regions, select, points = [], [], []
     if isinstance(law, MultiPSALaw):
@@ -295,7 +300,8 @@ def build_program(robot, law_name: str, **law_kw) -> LawProgram:
     fric = _coulomb(robot, xd[n:])
     u = [-sum(Gs[j, i] * (xs[i] - xd[i]) for i in range(nx)) + gs[j] + fric[j] for j in range(n)]
     return LawProgram(program=prog, gain=G, g=list(g), u=u, regions=regions, select=select,
-                      points=points, table=table, helpers_c=_coulomb_c(robot),
+                      points=points, table=table, gravity=gprog, gravity_out=list(g_only),
+                      helpers_c=_coulomb_c(robot),
                       helpers_py=_coulomb_py(robot), nj=n, nx=nx, name=law_name, meta=meta)
 
 
@@ -396,10 +402,32 @@ def _py_regions(lp: LawProgram, p) -> str:
     return "\n".join(L)
 
 
-def _c_fixed(lp: LawProgram, p, head: str, assign: str) -> str:
+def _c_uadd(lp: LawProgram, p) -> str:
+    """scout_law_gravity (its own pruned program) and scout_law_uadd, shared by every unit."""
+    nj = lp.nj
+    assign = "\n".join(f"    const float {s} = {p.doprint(e)};" for s, e in lp.gravity.assign)
+    g_lines = "\n".join(f"    gq[{j}] = {p.doprint(lp.gravity_out[j])};" for j in range(nj))
+    Gs = {sp.Symbol(f"G[{j}][{i}]", real=True): 0 for j in range(nj) for i in range(lp.nx)}
+    rest = [p.doprint(u.xreplace(Gs)) for u in lp.u]
+    out = "\n".join(f"    u[{j}] = {rest[j]};" for j in range(nj))
+    return f"""static void scout_law_gravity(const float x[SCOUT_LAW_NX], float gq[SCOUT_LAW_NJ])
+{{
+{assign}
+{g_lines}
+}}
+
+void scout_law_uadd(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_NX],
+                    float u[SCOUT_LAW_NJ])
+{{
+    float gq[SCOUT_LAW_NJ];
+    scout_law_gravity(x, gq);
+{out}
+}}"""
+
+
+def _c_fixed(lp: LawProgram, p, head: str) -> str:
     """The grid law with its feedback in Q15 integers (emit_fixed.py); gravity and Coulomb in float."""
     nj = lp.nj
-    g_lines = "\n".join(f"    gq[{j}] = {p.doprint(lp.g[j])};" for j in range(nj))
     Gs = {sp.Symbol(f"G[{j}][{i}]", real=True): 0 for j in range(nj) for i in range(lp.nx)}
     # u = -ufb + gq + b_Coulomb: the control expressions without their -G e part
     rest = [p.doprint(u.xreplace(Gs)) for u in lp.u]
@@ -414,11 +442,7 @@ def _c_fixed(lp: LawProgram, p, head: str, assign: str) -> str:
 {emit_fixed.c_preamble(lp.table)}
 {emit_fixed.c_feedback(lp.table)}
 
-static void scout_law_gravity(const float x[SCOUT_LAW_NX], float gq[SCOUT_LAW_NJ])
-{{
-{assign}
-{g_lines}
-}}
+{_c_uadd(lp, p)}
 
 void scout_law_gain(const float x[SCOUT_LAW_NX], float G[SCOUT_LAW_NJ][SCOUT_LAW_NX])
 {{
@@ -465,12 +489,15 @@ void scout_law_gain(const float x[SCOUT_LAW_NX], float G[SCOUT_LAW_NJ][SCOUT_LAW
 /* u = -G(x) (x - xdes) + g(q) + b_Coulomb(qd_des): torque (N m) of the arm alone. */
 void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_NX],
                        float u[SCOUT_LAW_NJ]);
+/* u_add alone, g(q) + b_Coulomb(qd_des) (N m): the law's torque without feedback, far cheaper. */
+void scout_law_uadd(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_NX],
+                    float u[SCOUT_LAW_NJ]);
 
 #endif
 """
     assign = "\n".join(f"    const float {s} = {p.doprint(e)};" for s, e in lp.program.assign)
     if lp.table is not None and lp.table.fixed_point:
-        return h, _c_fixed(lp, p, head, assign)
+        return h, _c_fixed(lp, p, head)
     preamble = emit_table.c_preamble(lp.table) if lp.table else ""
     if lp.regions:
         gain_lines = _c_regions(lp, p)
@@ -512,6 +539,8 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
     scout_law_eval(x, G, gq);
 {out_lines}
 }}
+
+{_c_uadd(lp, p)}
 """
     return h, c
 
@@ -553,6 +582,11 @@ def control(x, xdes):
     ufb = feedback(x, [a - b for a, b in zip(x, xdes)])
     gq = gravity(x)
     return [{", ".join(f"-ufb[{j}] + {rest[j]}" for j in range(nj))}]
+
+
+def uadd(x, xdes):
+    gq = gravity(x)
+    return [{", ".join(rest)}]
 '''
     if lp.regions:
         assign += "\n" + _py_regions(lp, p)
@@ -585,6 +619,11 @@ def gain(x):
 def control(x, xdes):
     G, gq = evaluate(x)
     return [{", ".join(p.doprint(v) for v in lp.u)}]
+
+
+def uadd(x, xdes):
+    gq = evaluate(x)[1]
+    return [{", ".join(p.doprint(u.xreplace({sp.Symbol(f"G[{j}][{i}]", real=True): 0 for j in range(nj) for i in range(nx)})) for u in lp.u)}]
 '''
 
 

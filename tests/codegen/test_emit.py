@@ -119,3 +119,20 @@ def test_coulomb_table_against_the_friction_law(scout, emitted):
     got = np.array([mod.scout_coulomb_0(x) for x in v])
     assert np.max(np.abs(got - ref)) < COULOMB_TABLE_ERROR
     assert mod.scout_coulomb_0(0.0) == 0.0 and mod.scout_coulomb_0(0.3) > 0 > mod.scout_coulomb_0(-0.3)
+
+
+@pytest.mark.parametrize("name", ["psa1", "psa1g40q"])
+def test_uadd_is_the_law_without_feedback(scout, emitted, name):
+    """scout_law_uadd equals g(q) + Coulomb(qd_des) of the model, and the law at zero error."""
+    lp, d = emitted[name]
+    so = d / "law_uadd.so"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", "-o", str(so), str(d / "scout_law.c"),
+                    "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    F6, F3 = ctypes.c_float * 6, ctypes.c_float * 3
+    X, XD = random_states(100, seed=7)
+    for x, xd in zip(X, XD):
+        u = F3()
+        lib.scout_law_uadd(F6(*x), F6(*xd), u)
+        ref = scout.g(x[:3]) + scout.friction_coulomb(xd[3:])
+        assert np.max(np.abs(np.array(u[:]) - ref)) < 1e-5 * np.max(np.abs(ref)) + COULOMB_TABLE_ERROR

@@ -83,10 +83,6 @@ def test_overload_stalls_and_deflects(runs):
     assert abs(z_drop) > 0.2                 # rad: the elbow gave way
 
 
-@pytest.mark.xfail(strict=True, reason="firmware: ACT_MODE 1 adds the law's whole torque u / K_SERVO "
-                   "to the waypoint target; with the study's weights the law's position gain "
-                   "(~100 N m/rad) is 7x the servo's stiffness (14 N m/rad): the loop oscillates "
-                   "(peak error ~165 mm). See the simulator's phase-2 report.")
 def test_stiffness_mapping_removes_sag(runs):
     """ACT_MODE 1 pre-loads each servo by u / K_SERVO: the static sag at the end shrinks."""
     speed = runs("one-stream", case="one", payload=0.09)

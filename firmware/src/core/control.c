@@ -2,7 +2,7 @@
 #include "control.h"   /* declarations */
 #include "speed_map.h" /* torque_to_mnm, speed_from_torque */
 #include "hal.h"       /* hal_marker_law */
-#include "scout_law.h" /* generated: scout_law_control, SCOUT_LAW_NX */
+#include "scout_law.h" /* generated: scout_law_control, scout_law_uadd, SCOUT_LAW_NX */
 
 #if SCOUT_LAW_NJ != SCOUT_JOINTS || SCOUT_LAW_NX != 2 * SCOUT_JOINTS
 #error "generated law does not match 3 joints per arm"
@@ -66,7 +66,7 @@ void control_measure(control_state_t *s, const control_cfg_t *cfg, const uint16_
 void control_run(control_state_t *s, const control_cfg_t *cfg, const traj_t *t, uint32_t t_ms)
 {
     traj_sample_t d;
-    float qh[SCOUT_CH], u[SCOUT_CH];
+    float qh[SCOUT_CH], u[SCOUT_CH], pre[SCOUT_CH];
     uint8_t a, j, c;
 
     traj_sample(t, t_ms, &s->seg, &d);
@@ -85,6 +85,15 @@ void control_run(control_state_t *s, const control_cfg_t *cfg, const traj_t *t, 
         scout_law_control(x, xd, ua);
         for (j = 0; j < SCOUT_JOINTS; j++)
             u[a * SCOUT_JOINTS + j] = ua[j];
+        if (cfg->act_mode == ACT_STIFFNESS) {
+            /* The servo closes its own position loop: pre-load it only with the torque the
+             * desired motion needs at rest error (gravity, Coulomb, feed-forward), not with the
+             * law's feedback, whose ~100 N m/rad is 7x the servo's stiffness and would make
+             * the two nested position loops oscillate. */
+            scout_law_uadd(xd, xd, ua);
+            for (j = 0; j < SCOUT_JOINTS; j++)
+                pre[a * SCOUT_JOINTS + j] = ua[j];
+        }
     }
     hal_marker_law(0);
 
@@ -97,8 +106,11 @@ void control_run(control_state_t *s, const control_cfg_t *cfg, const traj_t *t, 
         s->speed[c] = speed_from_torque(s->u_mnm[c], cfg->ulim_mnm[c]);
         if (s->speed[c] == 255)
             s->flags |= CTL_SPEED_SAT;
-        if (cfg->act_mode == ACT_STIFFNESS && uc == uc)
-            target += uc * cfg->inv_k[c]; /* pre-load the servo's finite stiffness */
+        if (cfg->act_mode == ACT_STIFFNESS) {
+            const float up = pre[c] + d.ff[c];
+            if (up == up)
+                target += up * cfg->inv_k[c]; /* pre-load the servo's finite stiffness */
+        }
         lo = cfg->qlo[c];
         hi = cfg->qhi[c];
         if (!(target >= lo)) { /* also NaN */
