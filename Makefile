@@ -34,10 +34,11 @@ setup: deps venv
 -include firmware/firmware.mk
 -include hil_sim/hil.mk
 
-demo: setup
-	$(PY) -m scout_codegen.cli demo --robot $(ROBOT) --out $(BUILD)/demo
+# The main job: line_traj with both arms on the simulated robot (the real firmware on simavr).
+demo: setup firmware hil-bridge
+	$(PY) -m scout_host run line_traj --arms both
 
-test: setup
+test: setup firmware hil-bridge
 	$(PY) -m pytest -q
 
 # Slow measurements; each writes its results under build/bench/.

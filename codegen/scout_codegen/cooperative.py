@@ -89,7 +89,8 @@ def distribute(Js, hs, f_e_total, Qbars) -> LoadShares:
     Ws = [np.linalg.inv(J @ Qb @ J.T) for J, Qb in zip(Js, Qs)]
     a = [W @ J @ Qb @ h for W, J, Qb, h in zip(Ws, Js, Qs, hs)]
     lam = np.linalg.solve(sum(Ws), sum(a) - f_e_total)
-    fs = [ai - W @ lam for ai, W in zip(a, Ws)]
+    # one arm takes the whole wrench: exactly, not to rounding (its Qbar cannot matter)
+    fs = [f_e_total.copy()] if m == 1 else [ai - W @ lam for ai, W in zip(a, Ws)]
     us = [h - J.T @ f for h, J, f in zip(hs, Js, fs)]
     internal = [f - f_e_total / m for f in fs]
     return LoadShares(u=us, f_e=fs, internal=internal, lam=lam)

@@ -104,6 +104,8 @@ def compute_loads(plans, traj, times, obj: RigidObject, load_task: str, ik_task:
     """Object wrench and its shares at every sample, from the desired motion (see module doc).
     For flexible joints h_i adds the rotor's J_m qdd_des (the rotor follows the link
     quasi-statically), since OLD weighs the motor torque."""
+    if share not in ("old", "equal"):
+        raise ValueError(f"unknown load share {share!r} (old | equal)")
     rows = task_rows(load_task)
     m, K = len(plans), len(times)
     gravity = np.asarray(plans[0].robot.spec.gravity, float)
@@ -124,8 +126,6 @@ def compute_loads(plans, traj, times, obj: RigidObject, load_task: str, ik_task:
         sh = distribute(Js, hs, total[k], Qbars)
         shares[k], internal[k] = sh.f_e, sh.internal
         u_ff[k] = np.concatenate(sh.u)
-    if share not in ("old", "equal"):
-        raise ValueError(f"unknown load share {share!r} (old | equal)")
     return Loads(task=load_task, total=total, shares=shares, internal=internal, u_ff=u_ff)
 
 
@@ -170,13 +170,25 @@ class HeldGain(Law):
 
 
 class OptimalSDCLaw(Law):
-    """Exact SDRE on the "optimal" SDC form (eqs 44-46, sdc.sdc_rigid(optimal=True)): u_add,
-    object share included, moves into A as diag(u_add_j / q_j), so u = -G(x) (x - x_des) with
-    no separate input term: the input starts from zero (with a jump once an error builds up)."""
-    name = "exact-optimal"
+    """Exact SDRE on the "optimal" SDC form (eqs 44-46): u_add, object share included, moves
+    into A, so u = -G(x) (x - x_des) with no separate input term: the input starts from zero
+    (with a jump once an error builds up). column None: Omega = diag(u_add_j / q_j)
+    (sdc.sdc_rigid(optimal=True), singular where a q_j crosses zero); column j: all of u_add
+    in the column of joint j, u_add / q_j (for paths on which some other joint crosses zero)."""
+
+    def __init__(self, robot, Q=None, R=None, column: int | None = None):
+        super().__init__(robot, Q, R)
+        self.column = column
+        self.name = "exact-optimal" if column is None else f"exact-optimal(col q{column + 1})"
 
     def gain_at(self, x, f_e=None, qd_coulomb=None):
-        A, B, _ = sdc(self.robot, x, f_e=f_e, optimal=True, qd_coulomb=qd_coulomb)
+        if self.column is None:
+            A, B, _ = sdc(self.robot, x, f_e=f_e, optimal=True, qd_coulomb=qd_coulomb)
+        else:
+            A, B, ua = sdc(self.robot, x, f_e=f_e, qd_coulomb=qd_coulomb)
+            n, j = self.n, self.column
+            A = A.copy()
+            A[n:, j] -= B[n:] @ ua / x[j]
         return exact_sdre_gain(A, B, self.Q, self.R)
 
     def gain(self, x):
@@ -188,11 +200,18 @@ class OptimalSDCLaw(Law):
         return -self.gain_at(x, f_e, qd_des) @ (x - x_des)
 
 
-def build_law(robot, name: str, x_expansion=None) -> Law:
+def optimal_column(q_path, clearance: float = 0.05) -> int | None:
+    """None when no joint's desired angle comes within `clearance` rad of zero (the diagonal
+    form is defined along the whole path), else the joint farthest from zero throughout."""
+    low = np.abs(np.asarray(q_path, float)).min(axis=0)
+    return None if low.min() > clearance else int(np.argmax(low))
+
+
+def build_law(robot, name: str, x_expansion=None, q_path=None) -> Law:
     """A law by name for one arm: make_law's names, PSA expanded at `x_expansion` (a state), and
-    'exact-optimal' (OptimalSDCLaw)."""
+    'exact-optimal' (OptimalSDCLaw; its column chosen from the desired path q_path)."""
     if name == "exact-optimal":
-        return OptimalSDCLaw(robot)
+        return OptimalSDCLaw(robot, column=None if q_path is None else optimal_column(q_path))
     if name.startswith("psa") and name[3:].isdigit():
         return make_law(robot, name, expansion=x_expansion)
     return make_law(robot, name)
@@ -325,9 +344,11 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
     else:
         if isinstance(law, str):
             mid = len(ts) // 2 if expansion == "middle" else 0
-            laws = [build_law(r, law, p.x_des[mid]) for r, p in zip(robots, plans)]
+            laws = [build_law(r, law, p.x_des[mid], p.q) for r, p in zip(robots, plans)]
         else:
             laws = list(law)
+        if every > 1 and any(isinstance(L, OptimalSDCLaw) for L in laws):
+            raise ValueError("gain_period: the optimal SDC law recomputes its gain every step")
         laws = [HeldGain(L, every) if every > 1 else L for L in laws]
         law_name = laws[0].name
 
@@ -376,7 +397,8 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
         extra = {"base": np.asarray(p.base, float)}
         if r.flexible is not None:
             extra.update(theta=X[i][:, n:2 * n], thetad=X[i][:, 3 * n:])
-        runs.append(ArmRun(robot=r.name, traj=traj.name, law=law_name, payload=r.payload, dt=dt,
+        runs.append(ArmRun(robot=r.name, traj=traj.name, law=law_name if uniform else laws[i].name,
+                           payload=r.payload, dt=dt,
                            t=ts, q=q, qd=qd, q_des=p.q, u=Us[i], u_lo=LO[i], u_hi=HI[i], ee=ee,
                            ee_des=ee_des, extra=extra))
     return MultiRun(arms=runs, loads=loads, structure=structure, law=law_name,

@@ -180,7 +180,8 @@ def clamped_spline(ts, ys) -> sp.Expr:
     pieces = [(ys[0], _T < ts[0])]
     for i in range(n):                               # cubic Hermite segment i
         s = (_T - ts[i]) / h[i]
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
         seg = sp.expand(h00 * ys[i] + h10 * h[i] * m[i] + h01 * ys[i + 1] + h11 * h[i] * m[i + 1])
         pieces.append((seg, _T < ts[i + 1]))
     pieces.append((ys[-1], True))
@@ -215,7 +216,8 @@ def _points_from_toml(path: str, p: Path, data: dict) -> Trajectory:
     pts = data["points"]
     if not isinstance(pts, list) or not all(isinstance(r, list) for r in pts):
         raise TrajectoryError(f"{path}: points: expected an array of [t, x, y, z] arrays")
-    rows = [[_rational(path, f"points[{i}][{j}]", v) for j, v in enumerate(r)] for i, r in enumerate(pts)]
+    rows = [[_rational(path, f"points[{i}][{j}]", v) for j, v in enumerate(r)]
+            for i, r in enumerate(pts)]
     return _points_trajectory(path, p, rows, data, lambda i: f"points[{i}]")
 
 

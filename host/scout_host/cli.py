@@ -8,6 +8,13 @@ import sys
 
 # module -> it defines register(subparsers) adding its subcommand(s) with set_defaults(fn=...)
 COMMANDS = [
+    "scout_host.run",            # run TRAJ
+    "scout_host.traj",           # traj list | show
+    "scout_host.plot",           # plot RUN_DIR
+    "scout_host.params_cmd",     # params get | set
+    "scout_host.monitor",        # monitor
+    "scout_host.flash",          # flash
+    "scout_host.calibrate",      # calibrate
     "scout_host.studies.cli",
 ]
 
@@ -41,4 +48,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m scout_host.cli`: run the imported module's main, so that the UserError the
+    # commands raise (scout_host.cli.UserError) is the class main() catches, not __main__'s copy
+    from scout_host.cli import main as _main
+    sys.exit(_main())

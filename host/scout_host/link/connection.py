@@ -1,0 +1,296 @@
+"""The serial MAVLink link to the Scout firmware: open, identify, poll, send, commands, statistics.
+
+Single-threaded: every wait is a loop over `poll()`, which reads what the port has, parses it
+with the generated dialect, hands every frame (both directions) to the taps (the .tlog), and
+sends the host HEARTBEAT when it is due (the firmware holds a run when it misses them for
+HB_TIMEOUT_MS, 500 ms by default, so the host beats at 10 Hz).
+
+Errors a user can act on are LinkError (a port that is missing, busy, not ours); a link that
+dies once connected raises LinkLost, so a run can say what happened and keep its records.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import select
+import time
+from dataclasses import dataclass, field
+
+from . import dialect
+
+HOST_SYSID = 255                 # a ground station's system id
+HOST_COMPID = 190                # MAV_COMP_ID_MISSIONPLANNER
+HB_PERIOD_S = 0.1
+
+
+class LinkError(RuntimeError):
+    """The port cannot be used (missing, busy, no permission, not our firmware)."""
+
+
+class LinkLost(LinkError):
+    """The link stopped working after it was up (port gone, EOF, firmware silent)."""
+
+
+@dataclass
+class LinkStats:
+    rx_frames: int = 0
+    tx_frames: int = 0
+    rx_bytes: int = 0
+    invalid_frames: int = 0          # bad CRC, bad prefix, bad length (pymavlink's bad_data)
+    invalid_at_connect: int = 0      # the same before the firmware was identified (stale bytes
+                                     # from before the port was opened: not link errors)
+    unknown_frames: int = 0          # valid frame, message id not in our dialect
+    lost_frames: int = 0             # gaps in the firmware's sequence numbers
+    retries: int = 0                 # resent commands, counts, items, parameter requests
+    rtt: list = field(default_factory=list)   # s, command -> ack, request -> answer
+
+    def as_dict(self) -> dict:
+        r = sorted(self.rtt)
+        return {"rx_frames": self.rx_frames, "tx_frames": self.tx_frames, "rx_bytes": self.rx_bytes,
+                "invalid_frames": self.invalid_frames, "invalid_at_connect": self.invalid_at_connect,
+                "unknown_frames": self.unknown_frames,
+                "lost_frames": self.lost_frames, "retries": self.retries,
+                "rtt_ms_median": round(1e3 * r[len(r) // 2], 2) if r else None,
+                "rtt_ms_max": round(1e3 * r[-1], 2) if r else None, "rtt_samples": len(r)}
+
+    def line(self) -> str:
+        d = self.as_dict()
+        rtt = (f"RTT median {d['rtt_ms_median']} ms, max {d['rtt_ms_max']} ms"
+               if d["rtt_samples"] else "RTT n/a")
+        return (f"{d['rx_frames']} frames in, {d['tx_frames']} out, {d['invalid_frames']} invalid, "
+                f"{d['lost_frames']} lost, {d['retries']} retries, {rtt}")
+
+
+@dataclass(frozen=True)
+class Firmware:
+    sysid: int
+    compid: int
+    status: object          # the first SCOUT_STATUS
+
+
+def _open_serial(port: str, baud: int):
+    import serial
+    if not os.path.exists(port):
+        raise LinkError(f"serial port {port} does not exist (is the Mega plugged in? try: "
+                        "ls /dev/ttyACM* /dev/ttyUSB*)")
+    try:
+        return serial.Serial(port, baud, timeout=0, write_timeout=2.0, exclusive=True)
+    except serial.SerialException as e:
+        err = getattr(e, "errno", None)
+        text = str(e)
+        if err in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EBUSY) or "lock" in text.lower():
+            raise LinkError(f"serial port {port} is busy: another program has it open (MAVProxy, "
+                            "a serial monitor, another scout-host?)") from None
+        if err == errno.EACCES:
+            raise LinkError(f"no permission to open {port} (add yourself to the dialout group: "
+                            "sudo usermod -aG dialout $USER, then log in again)") from None
+        if err == errno.ENOTTY or "Inappropriate ioctl" in text:
+            raise LinkError(f"{port} is not a serial port") from None
+        raise LinkError(f"cannot open serial port {port}: {text}") from None
+    except (OSError, ValueError) as e:
+        raise LinkError(f"cannot open serial port {port}: {e}") from None
+
+
+class Link:
+    """One open port speaking the Scout dialect."""
+
+    def __init__(self, port: str, baud: int = 115200, *, hb_period: float = HB_PERIOD_S):
+        self.mavlink = dialect.load()
+        self.port = port
+        self.baud = baud
+        self.stats = LinkStats()
+        self.taps = []                     # callables tap(direction 'rx'|'tx', frame bytes)
+        self.listeners = []                # callables listener(msg) for every received message
+        self.hb_period = hb_period
+        self._next_hb = 0.0
+        self._seq = {}
+        self.target = None                 # Firmware once identified
+        self.last_rx = time.monotonic()
+        self.last_fw_hb = None
+        self.closed = False
+        self._ser = _open_serial(port, baud)
+        self._fd = self._ser.fileno()
+        self.mav = self.mavlink.MAVLink(self._Writer(self), HOST_SYSID, HOST_COMPID)
+        self.mav.robust_parsing = True
+        try:
+            self._ser.reset_input_buffer()   # bytes nobody read while we were away are stale
+        except Exception:
+            pass
+
+    class _Writer:
+        def __init__(self, link):
+            self.link = link
+
+        def write(self, buf: bytes) -> None:
+            self.link._write(bytes(buf))
+
+    # -- bytes ---------------------------------------------------------------------------
+    def _write(self, buf: bytes) -> None:
+        import serial
+        if self.closed:
+            raise LinkLost("the link is closed")
+        try:
+            self._ser.write(buf)
+        except serial.SerialTimeoutException:
+            raise LinkLost(f"{self.port}: writes blocked for 2 s (device not reading)") from None
+        except (serial.SerialException, OSError) as e:
+            raise LinkLost(f"{self.port}: write failed: {e}") from None
+        self.stats.tx_frames += 1
+        for tap in self.taps:
+            tap("tx", buf)
+
+    def _read(self, timeout: float) -> bytes:
+        if self.closed:
+            raise LinkLost("the link is closed")
+        try:
+            r, _, _ = select.select([self._fd], [], [], max(0.0, timeout))
+            if not r:
+                return b""
+            data = os.read(self._fd, 65536)
+        except OSError as e:
+            raise LinkLost(f"{self.port}: read failed ({e.strerror or e}): device gone or "
+                           "simulator stopped") from None
+        if not data:
+            raise LinkLost(f"{self.port}: end of file: device disconnected")
+        return data
+
+    # -- messages ------------------------------------------------------------------------
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+
+    def heartbeat(self) -> None:
+        m = self.mavlink
+        self.send(m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0,
+                                              m.MAV_STATE_ACTIVE, 3))
+        self._next_hb = time.monotonic() + self.hb_period
+
+    def poll(self, timeout: float = 0.02) -> list:
+        """Read, parse, record; beat when due. Returns the good messages received."""
+        now = time.monotonic()
+        if now >= self._next_hb:
+            self.heartbeat()
+        wait = min(timeout, max(0.0, self._next_hb - now))
+        data = self._read(wait)
+        if not data:
+            return []
+        self.stats.rx_bytes += len(data)
+        self.last_rx = time.monotonic()
+        out = []
+        for msg in self.mav.parse_buffer(data) or []:
+            t = msg.get_type()
+            if t == "BAD_DATA":
+                self.stats.invalid_frames += 1
+                continue
+            if t.startswith("UNKNOWN"):
+                self.stats.unknown_frames += 1
+                continue
+            self.stats.rx_frames += 1
+            buf = bytes(msg.get_msgbuf())
+            for tap in self.taps:
+                tap("rx", buf)
+            self._track_seq(msg)
+            if t == "HEARTBEAT" and self.target and msg.get_srcSystem() == self.target.sysid:
+                self.last_fw_hb = self.last_rx
+            for listener in self.listeners:
+                listener(msg)
+            out.append(msg)
+        return out
+
+    def _track_seq(self, msg) -> None:
+        key = (msg.get_srcSystem(), msg.get_srcComponent())
+        seq = msg.get_seq()
+        last = self._seq.get(key)
+        if last is not None:
+            gap = (seq - last - 1) % 256
+            if gap < 128:                 # a large jump backwards is a restart, not loss
+                self.stats.lost_frames += gap
+        self._seq[key] = seq
+
+    def wait_for(self, pred, timeout: float):
+        """First received message with pred(msg) true within timeout s, else None."""
+        deadline = time.monotonic() + timeout
+        while True:
+            for msg in self.poll(min(0.05, max(0.0, deadline - time.monotonic()))):
+                if pred(msg):
+                    return msg
+            if time.monotonic() >= deadline:
+                return None
+
+    def pump(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.poll(min(0.05, deadline - time.monotonic()))
+
+    # -- identification ------------------------------------------------------------------
+    def connect(self, timeout: float = 5.0) -> Firmware:
+        """Wait for the Scout firmware: a HEARTBEAT and a SCOUT_STATUS (our dialect, its
+        CRC_EXTRA checked) from the same system. Raises LinkError saying what was seen."""
+        hb = {}
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for msg in self.poll(0.05):
+                t = msg.get_type()
+                key = (msg.get_srcSystem(), msg.get_srcComponent())
+                if t == "HEARTBEAT":
+                    hb[key] = msg
+                elif t == "SCOUT_STATUS" and key in hb:
+                    self.target = Firmware(key[0], key[1], msg)
+                    self.last_fw_hb = time.monotonic()
+                    self.stats.invalid_at_connect = self.stats.invalid_frames
+                    self.stats.invalid_frames = 0
+                    return self.target
+        s = self.stats
+        if s.rx_bytes == 0:
+            why = "nothing was received (wrong port, board not powered, or no firmware running)"
+        elif s.rx_frames == 0:
+            why = (f"{s.rx_bytes} bytes but no valid MAVLink frame ({s.invalid_frames} invalid): "
+                   f"not MAVLink, or not at {self.baud} baud")
+        elif hb:
+            why = (f"MAVLink HEARTBEATs from {sorted(hb)} but no SCOUT_STATUS "
+                   f"({s.invalid_frames} frames with a bad CRC): another MAVLink device, or "
+                   "firmware built from another dialect (reflash: make flash PORT=...)")
+        else:
+            why = f"{s.rx_frames} MAVLink frames but no HEARTBEAT"
+        raise LinkError(f"no Scout firmware on {self.port} within {timeout:g} s: {why}")
+
+    def firmware_silent_for(self) -> float:
+        return time.monotonic() - (self.last_fw_hb or self.last_rx)
+
+    # -- commands ------------------------------------------------------------------------
+    def command(self, cmd: int, traj_id: int = 0, timeout: float = 0.5, retries: int = 4):
+        """SCOUT_COMMAND until its SCOUT_COMMAND_ACK (matched by command and nonce)."""
+        m = self.mavlink
+        self._nonce = (getattr(self, "_nonce", int.from_bytes(os.urandom(2), "little")) + 1) & 0xFFFF
+        nonce = self._nonce
+        msg = m.MAVLink_scout_command_message(self.target.sysid, self.target.compid, cmd, nonce,
+                                              traj_id)
+        for attempt in range(retries + 1):
+            if attempt:
+                self.stats.retries += 1
+            t0 = time.monotonic()
+            self.send(msg)
+            ack = self.wait_for(lambda a: a.get_type() == "SCOUT_COMMAND_ACK" and a.command == cmd
+                                and a.nonce == nonce, timeout)
+            if ack is not None:
+                self.stats.rtt.append(time.monotonic() - t0)
+                return ack
+        raise LinkLost(f"no acknowledgement of {command_name(m, cmd)} after {retries + 1} tries "
+                       f"({timeout:g} s each)")
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            try:
+                self._ser.close()
+            except Exception:
+                pass
+
+
+def command_name(m, cmd: int) -> str:
+    e = m.enums["SCOUT_CMD"].get(cmd)
+    return e.name.replace("SCOUT_CMD_", "") if e else str(cmd)
+
+
+def result_text(m, enum: str, value: int) -> str:
+    e = m.enums[enum].get(value)
+    return e.description if e else f"code {value}"

@@ -1,0 +1,104 @@
+"""Trajectory upload, host side (count / request / item / ack, as firmware/PROTOCOL.md and the
+MAVLink mission protocol): the firmware asks for each item by seq; the host answers every
+request, resends COUNT when no request follows it, resends the last item when neither the next
+request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+
+from .connection import LinkLost, result_text
+
+ITEM_TIMEOUT_S = 0.5        # PROTOCOL.md 5, host rules (the firmware re-requests after 250 ms)
+MAX_RETRIES = 5             # resends of COUNT or of the last ITEM before giving up
+CHANNELS = ("L1", "L2", "L3", "R1", "R2", "R3")
+
+
+class UploadRejected(RuntimeError):
+    """The firmware refused the trajectory; the message says which item and why."""
+
+
+@dataclass
+class UploadResult:
+    traj_id: int
+    count: int
+    crc: int
+    seconds: float
+    retries: int
+    requests: int
+
+
+def new_traj_id() -> int:
+    return 1 + int.from_bytes(os.urandom(2), "little") % 65535
+
+
+def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_S,
+           max_retries: int = MAX_RETRIES) -> UploadResult:
+    m = link.mavlink
+    sysid, compid = link.target.sysid, link.target.compid
+    traj_id = new_traj_id() if traj_id is None else traj_id
+    count = enc.count
+    items = [m.MAVLink_scout_traj_item_message(sysid, compid, traj_id, k, int(enc.t_ms[k]),
+                                               [int(v) for v in enc.q[k]],
+                                               [int(v) for v in enc.ff[k]]) for k in range(count)]
+    count_msg = m.MAVLink_scout_traj_count_message(sysid, compid, traj_id, count, float(enc.ff_scale))
+    t_start = time.monotonic()
+    retries0 = link.stats.retries
+    last_sent = count_msg
+    link.send(count_msg)
+    sent_at = time.monotonic()
+    tries = 0
+    requests = 0
+
+    def ours(msg):
+        return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
+
+    while True:
+        msg = link.wait_for(ours, timeout)
+        if msg is None:
+            if tries >= max_retries:
+                what = "COUNT" if last_sent is count_msg else f"item {last_sent.seq}"
+                raise LinkLost(f"trajectory upload: no answer to {what} after {tries + 1} tries "
+                               f"({timeout:g} s each)")
+            tries += 1
+            link.stats.retries += 1
+            link.send(last_sent)
+            sent_at = time.monotonic()
+            continue
+        if msg.get_type() == "SCOUT_TRAJ_REQUEST":
+            link.stats.rtt.append(time.monotonic() - sent_at)
+            if not 0 <= msg.seq < count:
+                raise UploadRejected(f"the firmware requested item {msg.seq} of {count}")
+            requests += 1
+            tries = 0
+            last_sent = items[msg.seq]
+            link.send(last_sent)
+            sent_at = time.monotonic()
+            continue
+        # SCOUT_TRAJ_ACK
+        if msg.result != m.SCOUT_TRAJ_ACCEPTED:
+            raise UploadRejected(reject_text(m, msg, count))
+        crc = enc.crc()
+        if msg.crc != crc:
+            raise UploadRejected(f"the firmware stored a trajectory whose CRC {msg.crc:#06x} differs "
+                                 f"from the host's {crc:#06x}: items were corrupted on the way")
+        return UploadResult(traj_id, count, crc, time.monotonic() - t_start,
+                            link.stats.retries - retries0, requests)
+
+
+def reject_text(m, ack, count: int) -> str:
+    r = ack.result
+    text = result_text(m, "SCOUT_TRAJ_RESULT", r)
+    if r == m.SCOUT_TRAJ_ERR_JOINT_LIMIT:
+        ch = CHANNELS[ack.joint] if ack.joint < len(CHANNELS) else f"channel {ack.joint}"
+        return (f"the firmware rejected waypoint {ack.seq}: joint {ch} is outside its soft limits "
+                "(parameters *_Q_MIN / *_Q_MAX; see `scout-host params get '*_Q_*'`)")
+    if r == m.SCOUT_TRAJ_ERR_TIME_ORDER:
+        return f"the firmware rejected waypoint {ack.seq}: its time is not after the previous one's"
+    if r == m.SCOUT_TRAJ_ERR_COUNT:
+        return f"the firmware rejected the count {count}: {text}"
+    if r == m.SCOUT_TRAJ_ERR_BUSY:
+        return "the firmware is running a trajectory: stop it first (uploads are refused while RUNNING)"
+    return f"the firmware rejected the upload (item {ack.seq}): {text}"

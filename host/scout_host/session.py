@@ -1,0 +1,87 @@
+"""One connection for a command: a real Mega on --port, or the simulator started for the
+command when no port is given; the command-line options every robot command shares.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .cli import UserError
+from .link import DialectError, Link, LinkError
+from .simulator import Simulator, SimulatorError
+
+DEFAULT_BAUD = 115200
+
+
+def add_link_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("robot connection (default: the simulator, started for this command)")
+    x = g.add_mutually_exclusive_group()
+    x.add_argument("--port", metavar="DEV", help="serial port of a real Mega, e.g. /dev/ttyACM0")
+    x.add_argument("--sim", action="store_true",
+                   help="run on the firmware-in-the-loop simulator (the default without --port)")
+    g.add_argument("--baud", type=int, default=DEFAULT_BAUD, metavar="N",
+                   help=f"serial speed (default {DEFAULT_BAUD})")
+    g.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                   help="seconds to wait for the firmware's HEARTBEAT (default 5; a Mega resets "
+                        "when the port opens and boots in about 2 s)")
+    g.add_argument("--link-timeout", type=float, default=2.0, metavar="S",
+                   help="seconds without any frame from the firmware before the link counts as "
+                        "lost (default 2; it sends telemetry at 20 Hz)")
+    g.add_argument("--sim-pace", type=float, default=1.0, metavar="X",
+                   help="simulator speed, times real time (default 1)")
+    g.add_argument("--sim-numbers", choices=("study", "datasheet"), default="study",
+                   help="simulated servos: the study's stall torques / speeds or the datasheet's")
+    g.add_argument("--elf", metavar="FILE", help="firmware ELF for the simulator "
+                                                 "(default build/firmware/scout.elf)")
+
+
+class Session:
+    """Context manager: start the simulator if needed, open the link, identify the firmware.
+    `taps` (e.g. a .tlog writer) see every frame from the first one."""
+
+    def __init__(self, args, *, robot: str = "scout3", payload=(0.0, 0.0), grasp: bool = False,
+                 q0=None, log_dir=None, recorder=None, say=print):
+        self.args = args
+        self.robot = robot
+        self.payload = payload
+        self.grasp = grasp
+        self.q0 = q0
+        self.log_dir = Path(log_dir) if log_dir else None
+        self.recorder = recorder
+        self.say = say
+        self.sim = None
+        self.link = None
+        self.firmware = None
+
+    @property
+    def simulated(self) -> bool:
+        return not getattr(self.args, "port", None)
+
+    def __enter__(self) -> "Session":
+        a = self.args
+        try:
+            port = a.port
+            if self.simulated:
+                log = self.log_dir / "sim.log" if self.log_dir else None
+                self.sim = Simulator(elf=a.elf, robot=self.robot, payload=self.payload,
+                                     grasp=self.grasp, q0=self.q0, numbers=a.sim_numbers,
+                                     pace=a.sim_pace, log_path=log)
+                port = self.sim.start()
+                self.say(f"simulator: {self.sim.describe()}")
+            self.link = Link(port, a.baud)
+            if self.recorder is not None:
+                self.recorder.attach(self.link)
+            self.firmware = self.link.connect(a.connect_timeout)
+        except (LinkError, DialectError, SimulatorError) as e:
+            self.__exit__(None, None, None)
+            raise UserError(str(e)) from None
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.link is not None:
+            self.link.close()
+        if self.sim is not None:
+            self.sim.stop()

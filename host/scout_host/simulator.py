@@ -1,0 +1,106 @@
+"""The firmware-in-the-loop simulator for a command given no --port: the real firmware ELF on a
+simulated Mega (hil_sim's library API, `scout_hil.api.start`), UART0 on a pseudo-terminal that
+the host opens exactly like a real serial port.
+
+The simulation runs in a background thread of this process, paced to real time (`pace`), so
+the host's wall-clock heartbeats and timeouts mean what they mean on the robot. A Ctrl-C
+reaches only the host's main thread: the run stops the robot over the link, then the simulator.
+For a run with both arms and a load, the simulated arms hold one object through the grasp
+model (a closed chain), starting at the trajectory's first pose where the object is grasped.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+ELF = REPO / "build" / "firmware" / "scout.elf"
+BRIDGE = REPO / "build" / "hil" / "scout-bridge"
+
+
+class SimulatorError(RuntimeError):
+    """The simulator could not be started (not built, failed at start)."""
+
+
+class Simulator:
+    def __init__(self, *, elf=None, robot: str = "scout3", payload=(0.0, 0.0), grasp: bool = False,
+                 q0=None, numbers: str = "study", pace: float = 1.0, seed: int = 0, log_path=None,
+                 **plant):
+        self.elf = Path(elf) if elf else ELF
+        self.robot = robot
+        self.payload = payload
+        self.grasp = grasp
+        self.q0 = q0
+        self.numbers = numbers
+        self.pace = float(pace)
+        self.seed = int(seed)
+        self.log_path = Path(log_path) if log_path else None
+        self.plant = plant              # HilSim keywords: pot_errors, stiffness_scale, ...
+        self.run = None
+        self.port = None
+
+    def describe(self) -> str:
+        if self.grasp:
+            load = f", both arms holding {float(self.payload):g} kg (grasp model)"
+        elif any(self.payload):
+            load = ", payload " + " / ".join(f"{p:g}" for p in self.payload) + " kg"
+        else:
+            load = ""
+        return f"firmware {self.elf} on a simulated Mega, UART0 on {self.port}{load}"
+
+    def start(self) -> str:
+        if not self.elf.exists():
+            raise SimulatorError(f"firmware {self.elf} not built: run `make firmware` (or pass "
+                                 "--port to use a real robot)")
+        if not BRIDGE.exists():
+            raise SimulatorError(f"simulator bridge {BRIDGE} not built: run `make hil-bridge`")
+        from .link import dialect
+        gen = dialect.path()
+        if gen.exists() and gen.stat().st_mtime > self.elf.stat().st_mtime + 1.0:
+            import sys
+            print(f"warning: {self.elf} is older than the dialect module {gen}: if the dialect "
+                  "changed, the firmware will not be recognised (run `make firmware`)",
+                  file=sys.stderr)
+        try:
+            from scout_hil.api import start
+            self.run = start(self.elf, robot=self.robot, arms="both",
+                                       payload=self.payload, grasp="spring" if self.grasp else None,
+                                       q0=self.q0, servo_set=self.numbers, uart="pty",
+                                       pace=self.pace, seed=self.seed, **self.plant)
+        except ImportError as e:
+            raise SimulatorError(f"the simulator package scout_hil is not usable: {e}") from None
+        except Exception as e:          # BridgeError, OSError, ValueError from the simulator
+            raise SimulatorError(f"the simulator did not start: {e}") from None
+        self.port = self.run.port
+        return self.port
+
+    def alive(self) -> bool:
+        return self.run is not None and self.run.alive
+
+    def sim_time(self) -> float | None:
+        """Simulated seconds so far (None when not running)."""
+        return None if self.run is None else self.run.time
+
+    def error(self):
+        return None if self.run is None else self.run.error
+
+    def bridge_pid(self) -> int | None:
+        try:
+            return self.run.sim.bridge.proc.pid
+        except AttributeError:
+            return None
+
+    def stop(self) -> None:
+        if self.run is None:
+            return
+        text = self.run.stop()
+        if self.log_path is not None:
+            err = self.run.error
+            self.log_path.write_text((text or "") + (f"\nsimulation thread: {err!r}\n" if err else ""))
+        self.run = None
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()

@@ -1,0 +1,28 @@
+"""The registry of study cases: `scout-host study list` prints it in this order (Scout first)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    title: str
+    fn: object          # fn(ctx) -> report.CaseResult
+    minutes: float      # rough wall time on this 2-core machine
+    robots: tuple       # descriptions it loads: compiled once before the pool forks
+
+
+CASES: dict[str, Case] = {}
+
+
+def case(name: str, title: str, minutes: float, robots: tuple = ()):
+    def deco(fn):
+        CASES[name] = Case(name, title, fn, minutes, tuple(robots))
+        return fn
+    return deco
+
+
+def load_all() -> dict[str, Case]:
+    from . import arm7, planar, scout, thesis  # noqa: F401  (each registers its cases)
+    return CASES

@@ -1,0 +1,35 @@
+"""Fixtures of the host tests: the robot model, the CLI run as a subprocess (so that signals,
+exit codes and output are what a user gets), and the simulator's build products."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tests" / "codegen"))       # refmodel.py: independent reference
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # hosttest.py: the CLI runners
+
+
+@pytest.fixture(scope="session")
+def scout3():
+    from scout_codegen import load_robot
+    return load_robot("scout3")
+
+
+BUILT = ("build/firmware/scout.elf", "build/hil/scout-bridge",
+         "build/gen/mavlink/python/scout_mavlink.py")
+
+
+@pytest.fixture(scope="session")
+def sim_built():
+    """The firmware ELF, the simulator bridge and the dialect module; made by their make rules
+    when missing (`make test` is expected to have built them: make knows when they are stale)."""
+    if not all((REPO / p).exists() for p in BUILT):
+        r = subprocess.run(["make", "-s", "firmware", "hil-bridge"], cwd=REPO, capture_output=True,
+                           text=True)
+        if r.returncode != 0:
+            pytest.fail("make firmware hil-bridge failed:\n" + r.stdout[-2000:] + r.stderr[-2000:])
+    for p in BUILT:
+        assert (REPO / p).exists(), p
+    return REPO / "build" / "firmware" / "scout.elf"
