@@ -138,24 +138,29 @@ class CompiledDynamics:
         return out
 
 
-_LOADED: dict[str, CompiledDynamics] = {}
+def shared_library(stem: str, src: str, cflags=()) -> ctypes.CDLL:
+    """Compile C source `src` with the host gcc into the model cache directory (once per content
+    hash, atomically) and load it. Every simulator-side C unit goes through here."""
+    key = hashlib.sha256((src + repr(tuple(cflags))).encode()).hexdigest()[:20]
+    d = cache_dir()
+    so = d / f"{stem}-{key}.so"
+    if not so.exists():
+        d.mkdir(parents=True, exist_ok=True)
+        c = d / f"{stem}-{key}.c"
+        c.write_text(src)
+        tmp = so.with_suffix(f".tmp{os.getpid()}.so")
+        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", *cflags, "-o", str(tmp), str(c),
+                        "-lm"], check=True)
+        os.replace(tmp, so)
+    return ctypes.CDLL(str(Path(so)))
+
+
+_LOADED: dict[tuple[str, str], CompiledDynamics] = {}
 
 
 def compiled_dynamics(robot) -> CompiledDynamics:
-    src = _source(robot)
-    key = hashlib.sha256(src.encode()).hexdigest()[:20]
-    if key in _LOADED:
-        return _LOADED[key]
-    d = cache_dir()
-    so = d / f"dyn-{robot.name}-{key}.so"
-    if not so.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        c = d / f"dyn-{robot.name}-{key}.c"
-        c.write_text(src)
-        tmp = so.with_suffix(f".tmp{os.getpid()}.so")
-        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(tmp), str(c), "-lm"],
-                       check=True)
-        os.replace(tmp, so)
-    cd = CompiledDynamics(robot, ctypes.CDLL(str(Path(so))))
-    _LOADED[key] = cd
-    return cd
+    """The compiled model of this description (printed once per process: printing costs a CSE)."""
+    k = (robot.name, robot.spec.digest)
+    if k not in _LOADED:
+        _LOADED[k] = CompiledDynamics(robot, shared_library(f"dyn-{robot.name}", _source(robot)))
+    return _LOADED[k]

@@ -8,13 +8,10 @@ Jacobian J (3 x n), all arms in one call. Built once per model into the model ca
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import subprocess
 
 import numpy as np
 import sympy as sp
-from scout_codegen.dynamics import cache_dir
+from scout_codegen.compiled import shared_library
 from sympy.printing.c import C99CodePrinter
 
 
@@ -63,21 +60,8 @@ def _library(robot):
     """The compiled kinematics of this description (one per process and description digest:
     printing the model costs a sympy CSE, so it is not redone for every plant)."""
     k = (robot.name, robot.spec.digest)
-    if k in _LIBS:
-        return _LIBS[k]
-    src = _source(robot)
-    key = hashlib.sha256(src.encode()).hexdigest()[:20]
-    d = cache_dir()
-    so = d / f"kin-{robot.name}-{key}.so"
-    if not so.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        c = d / f"kin-{robot.name}-{key}.c"
-        c.write_text(src)
-        tmp = so.with_suffix(f".tmp{os.getpid()}.so")
-        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(tmp), str(c),
-                        "-lm"], check=True)
-        os.replace(tmp, so)
-    _LIBS[k] = ctypes.CDLL(str(so))
+    if k not in _LIBS:
+        _LIBS[k] = shared_library(f"kin-{robot.name}", _source(robot))
     return _LIBS[k]
 
 

@@ -393,22 +393,9 @@ def _build_rhs():
     global _RHS_LIB
     if _RHS_LIB is not None:
         return _RHS_LIB
-    import ctypes
-    import hashlib
-    import os
-    import subprocess
     from pathlib import Path
 
-    from scout_codegen.dynamics import cache_dir
-    src = Path(__file__).with_name("plant_rhs.c")
-    key = hashlib.sha256(src.read_bytes()).hexdigest()[:20]
-    d = cache_dir()
-    so = d / f"plant-rhs-{key}.so"
-    if not so.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        tmp = so.with_suffix(f".tmp{os.getpid()}.so")
-        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
-                        "-o", str(tmp), str(src), "-lm"], check=True)
-        os.replace(tmp, so)
-    _RHS_LIB = ctypes.CDLL(str(so))
+    from scout_codegen.compiled import shared_library
+    src = Path(__file__).with_name("plant_rhs.c").read_text()
+    _RHS_LIB = shared_library("plant-rhs", src, ("-Wall", "-Wextra", "-Werror"))
     return _RHS_LIB
