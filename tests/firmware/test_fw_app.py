@@ -288,10 +288,19 @@ def test_stiffness_mapping_offsets_target(fw):
     fw.step(300, heartbeat_every=100)
     t = [m for m in fw.take("SCOUT_TELEMETRY") if m.state == ST_RUNNING][-1]
     k = [7.8781697, 14.209353, 14.209353] * 2
-    for c in range(NCH):
-        expect = ticks_of(c, min(max(t.q_des[c] * 1e-4 + t.u[c] * 1e-3 / k[c],
-                                     [-1.5708, -3.1416, 0.0][c % 3]), [1.5708, 0.0, 3.1416][c % 3]))
-        assert abs(t.pulse_target[c] - expect) <= 3
+    # The pre-load is the law's torque at zero error, u_add(x_des) = g(q_des) + Coulomb(qd_des),
+    # not its feedback (PROTOCOL.md): gravity from the model; the Coulomb part (<= 0.01 N m, its
+    # sign unknown here: telemetry has no qd_des) is within the 3-tick tolerance.
+    from scout_codegen import load_robot
+    robot = load_robot("scout3")
+    for a in range(2):
+        q_des = [t.q_des[3 * a + j] * 1e-4 for j in range(3)]
+        g = robot.g(q_des)
+        for j in range(3):
+            c = 3 * a + j
+            expect = ticks_of(c, min(max(q_des[j] + g[j] / k[c], [-1.5708, -3.1416, 0.0][j]),
+                                     [1.5708, 0.0, 3.1416][j]))
+            assert abs(t.pulse_target[c] - expect) <= 3
 
 
 def test_params_list_read_set(fw):
