@@ -32,6 +32,7 @@ setup: deps venv
 
 # The firmware, the simulator bridge and their generated inputs live in their own fragments.
 -include firmware/firmware.mk
+-include firmware/fuzz/fuzz.mk
 -include hil_sim/hil.mk
 
 # The main job: line_traj with both arms on the simulated robot (the real firmware on simavr).

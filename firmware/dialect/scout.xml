@@ -46,6 +46,7 @@
       <entry value="6" name="SCOUT_TRAJ_ERR_TIMEOUT"><description>The requested item did not arrive after all retries; upload abandoned.</description></entry>
       <entry value="7" name="SCOUT_TRAJ_ERR_CANCELLED"><description>A COUNT with another traj_id replaced this upload.</description></entry>
       <entry value="8" name="SCOUT_TRAJ_ERR_NO_UPLOAD"><description>An item arrived for a traj_id that has no upload in progress and is not the last finished upload's (whose final ACK is repeated instead).</description></entry>
+      <entry value="9" name="SCOUT_TRAJ_ERR_AUTH"><description>A signing key is provisioned and this COUNT or ITEM was unsigned or its signature did not match; nothing was changed (replays are dropped silently).</description></entry>
     </enum>
     <enum name="SCOUT_CMD">
       <description>Commands (SCOUT_COMMAND.command).</description>
@@ -69,6 +70,13 @@
       <entry value="5" name="SCOUT_CMD_ERR_LINK"><description>START or RESUME without a host HEARTBEAT within HB_TIMEOUT_MS.</description></entry>
       <entry value="6" name="SCOUT_CMD_ERR_BUSY"><description>A trajectory upload is in progress.</description></entry>
       <entry value="7" name="SCOUT_CMD_ERR_FAR"><description>START: a measured joint is further than START_TOL_RAD from waypoint 0 (bring the arm there first, e.g. with a slow trajectory that starts where it is).</description></entry>
+      <entry value="8" name="SCOUT_CMD_ERR_AUTH"><description>A signing key is provisioned and the command was unsigned or its signature did not match; nothing was done (replays are dropped silently).</description></entry>
+    </enum>
+    <enum name="SCOUT_SIGNING">
+      <description>MAVLink 2 signing state of the firmware (SCOUT_STATUS.signing).</description>
+      <entry value="0" name="SCOUT_SIGNING_OFF"><description>No key provisioned: every frame is taken, signed or not.</description></entry>
+      <entry value="1" name="SCOUT_SIGNING_ON"><description>A key is provisioned: HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING are taken only with a valid signature and a fresh timestamp.</description></entry>
+      <entry value="2" name="SCOUT_SIGNING_BROKEN"><description>A key record exists in EEPROM but neither copy reads back: the protected messages are refused (fail closed) until the EEPROM key records are erased.</description></entry>
     </enum>
     <enum name="SCOUT_PARAM_STATUS">
       <description>What the firmware found in EEPROM at boot (SCOUT_STATUS.param_status).</description>
@@ -170,6 +178,13 @@
       <field type="uint16_t" name="stack_free" units="bytes">Stack bytes never used since boot (painted-stack high-water mark).</field>
       <field type="uint16_t" name="ram_static" units="bytes">Static RAM (.data + .bss + .noinit).</field>
       <field type="char[8]" name="law">Name of the compiled control law (SCOUT_LAW_NAME).</field>
+      <extensions/>
+      <field type="uint8_t" name="signing" enum="SCOUT_SIGNING">MAVLink 2 signing state.</field>
+      <field type="uint16_t" name="rx_unsigned">Protected frames refused because unsigned while a key is provisioned.</field>
+      <field type="uint16_t" name="rx_bad_sig">Protected frames refused because their signature did not match the key.</field>
+      <field type="uint16_t" name="rx_replay">Signed frames dropped because their timestamp was not newer than allowed (replays, link duplicates).</field>
+      <field type="uint32_t" name="sig_cycles">CPU cycles of the last signature check (SHA-256 and timestamp rules).</field>
+      <field type="uint64_t" name="sign_timestamp">Highest signing timestamp accepted [10 us since 2015-01-01]; a host must sign with later ones.</field>
     </message>
   </messages>
 </mavlink>

@@ -33,10 +33,12 @@
 #define BOARD_LED_BIT PB7
 
 /* Cycle markers for measurement: PA0 = Mega D22 high for a whole control update (potentiometers
-   .. servo commands); PA1 = Mega D23 high while the control law runs (both arms). */
+   .. servo commands); PA1 = Mega D23 high while the control law runs (both arms); PA2 = Mega D24
+   high while the signature of a received frame is checked. */
 #define BOARD_MARK_DDR DDRA
 #define BOARD_MARK_PORT PORTA
 #define BOARD_MARK_UPDATE_BIT PA0
 #define BOARD_MARK_LAW_BIT PA1
+#define BOARD_MARK_SIG_BIT PA2
 
 #endif

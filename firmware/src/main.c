@@ -20,11 +20,13 @@ int main(void)
     for (;;) {
         int16_t c;
         watchdog_kick();
-        while ((c = uart_getc()) >= 0)
+        while (app_rx_ready() && (c = uart_getc()) >= 0)
             app_rx_byte((uint8_t)c);
         if (app_control_due())
             app_control_update();
         app_poll();
+        if (app_control_due()) /* e.g. a signed START, checked and taken in app_poll */
+            app_control_update();
         stack_scan_step();
 
         /* Sleep until the next interrupt (1 kHz tick at the latest) unless a byte is waiting;

@@ -5,8 +5,7 @@ import subprocess
 
 import pytest
 
-from fwtest import BUILD, FW_SRC, GEN, HOST_DIR, HostFirmware, load_core, run_make
-from pathlib import Path
+from fwtest import BUILD, GEN, HostFirmware, build_core, load_core, run_make
 
 
 @pytest.fixture(scope="session")
@@ -30,19 +29,7 @@ def mav(firmware_build):
 @pytest.fixture(scope="session")
 def core(firmware_build):
     """firmware/src/core + the generated law + tests/firmware/host_hal.c as a host shared library."""
-    HOST_DIR.mkdir(parents=True, exist_ok=True)
-    lib = HOST_DIR / "libscout_core.so"
-    sources = sorted((FW_SRC / "core").glob("*.c")) + [GEN / "scout_law.c",
-                                                        Path(__file__).with_name("host_hal.c")]
-    cmd = ["gcc", "-std=gnu11", "-O1", "-g", "-fPIC", "-shared",
-           "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wno-unused-function",
-           "-fsanitize=undefined", "-fno-sanitize-recover=undefined",
-           f"-I{FW_SRC}", f"-I{GEN}", "-isystem", str(GEN / "mavlink"),
-           *map(str, sources), "-o", str(lib), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.fail("host build of the firmware core failed:\n" + proc.stderr)
-    return load_core(lib)
+    return load_core(build_core())
 
 
 @pytest.fixture

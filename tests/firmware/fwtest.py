@@ -11,10 +11,27 @@ BUILD = ROOT / "build"
 GEN = BUILD / "gen"
 FW_SRC = ROOT / "firmware" / "src"
 HOST_DIR = BUILD / "firmware-host"
+HOST_HAL = Path(__file__).resolve().with_name("host_hal.c")
 
 NCH = 6
 TRAJ_CAPACITY = 64
 P_COUNT = 70
+
+
+def build_core(lib=HOST_DIR / "libscout_core.so"):
+    """firmware/src/core + the generated law + tests/firmware/host_hal.c as a host shared library
+    (gcc, UBSan); the headers must have been generated (`make firmware`). Returns its path."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    sources = sorted((FW_SRC / "core").glob("*.c")) + [GEN / "scout_law.c", HOST_HAL]
+    cmd = ["gcc", "-std=gnu11", "-O1", "-g", "-fPIC", "-shared",
+           "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wno-unused-function",
+           "-fsanitize=undefined", "-fno-sanitize-recover=undefined",
+           f"-I{FW_SRC}", f"-I{GEN}", "-isystem", str(GEN / "mavlink"),
+           *map(str, sources), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail("host build of the firmware core failed:\n" + proc.stderr)
+    return lib
 
 
 def run_make(*targets):
@@ -270,7 +287,7 @@ def run_sim(harness, sim_ms, angles, schedule=(), elf=BUILD / "firmware" / "scou
                            *map(str, mv)], input=stdin, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
-    uart, pulses, marks = bytearray(), {c: [] for c in range(NCH)}, {0: [], 1: []}
+    uart, pulses, marks = bytearray(), {c: [] for c in range(NCH)}, {0: [], 1: [], 2: []}
     for line in proc.stdout.splitlines():
         f = line.split()
         if f[0] == "U":

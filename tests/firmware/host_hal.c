@@ -34,7 +34,7 @@ uint8_t stub_eeprom_busy_polls; /* hal_eeprom_ready() returns 0 this many times 
 uint8_t stub_eeprom_fail_writes; /* this many writes are lost (as on a brown-out) */
 static uint8_t eeprom_busy_left;
 
-uint32_t stub_marker_update_edges, stub_marker_law_edges, stub_reboots;
+uint32_t stub_marker_update_edges, stub_marker_law_edges, stub_marker_sig_edges, stub_reboots;
 uint8_t stub_led;
 
 void stub_reset(void);
@@ -62,7 +62,7 @@ void stub_reset(void)
     stub_eeprom_busy_polls = 0;
     stub_eeprom_fail_writes = 0;
     eeprom_busy_left = 0;
-    stub_marker_update_edges = stub_marker_law_edges = stub_reboots = 0;
+    stub_marker_update_edges = stub_marker_law_edges = stub_marker_sig_edges = stub_reboots = 0;
     stub_led = 0;
 }
 
@@ -81,6 +81,7 @@ uint32_t hal_millis(void) { return stub_ms; }
 uint32_t hal_cycles(void) { return stub_cycles += stub_cycles_per_call; }
 void hal_marker_update(uint8_t on) { (void)on; stub_marker_update_edges++; }
 void hal_marker_law(uint8_t on) { (void)on; stub_marker_law_edges++; }
+void hal_marker_sig(uint8_t on) { (void)on; stub_marker_sig_edges++; }
 void hal_led(uint8_t on) { stub_led = on; }
 
 uint16_t hal_uart_tx_space(void) { return stub_tx_space; }

@@ -6,7 +6,7 @@
  * schedule lines: "<t_ms> <hex bytes>"  bytes to send at simulated time t_ms (ascending)
  * output lines:   "U <t_ms> <hex>"       bytes the firmware sent during that millisecond
  *                 "P <ch> <rise_cycle> <width_cycles>"  servo channel 0..5 (L1..R3) pulse
- *                 "M <pin> <rise_cycle> <width_cycles>" marker PA0 (0) / PA1 (1) high span
+ *                 "M <pin> <rise_cycle> <width_cycles>" marker PA0 (0) / PA1 (1) / PA2 (2) high span
  *                 "E <cycle> <cpu_state>"               end of the run
  */
 #include <stdio.h>   /* printf, fgets */
@@ -28,7 +28,7 @@ static avr_t *avr;
 static int xon = 1;
 static unsigned char out_buf[4096];
 static unsigned out_len;
-static unsigned long long rise[8];
+static unsigned long long rise[9];
 
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
 {
@@ -50,7 +50,7 @@ static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param)
     xon = 0;
 }
 
-/* param: 0..5 servo channel, 6..7 marker pins */
+/* param: 0..5 servo channel, 6..8 marker pins */
 static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     long id = (long)param;
@@ -128,7 +128,7 @@ int main(int argc, char **argv)
 
     watch('H', 3, 0); watch('H', 4, 1); watch('H', 5, 2);
     watch('L', 3, 3); watch('L', 4, 4); watch('L', 5, 5);
-    watch('A', 0, 6); watch('A', 1, 7);
+    watch('A', 0, 6); watch('A', 1, 7); watch('A', 2, 8);
     for (i = 0; i < 6; i++)
         avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + i),
                       (uint32_t)strtoul(argv[3 + i], NULL, 10));

@@ -6,8 +6,9 @@
 
 void gpio_init(void)
 {
-    BOARD_MARK_PORT &= (uint8_t)~(_BV(BOARD_MARK_UPDATE_BIT) | _BV(BOARD_MARK_LAW_BIT));
-    BOARD_MARK_DDR |= _BV(BOARD_MARK_UPDATE_BIT) | _BV(BOARD_MARK_LAW_BIT);
+    BOARD_MARK_PORT &= (uint8_t)~(_BV(BOARD_MARK_UPDATE_BIT) | _BV(BOARD_MARK_LAW_BIT) |
+                                  _BV(BOARD_MARK_SIG_BIT));
+    BOARD_MARK_DDR |= _BV(BOARD_MARK_UPDATE_BIT) | _BV(BOARD_MARK_LAW_BIT) | _BV(BOARD_MARK_SIG_BIT);
     BOARD_LED_PORT &= (uint8_t)~_BV(BOARD_LED_BIT);
     BOARD_LED_DDR |= _BV(BOARD_LED_BIT);
 }
@@ -26,6 +27,14 @@ void hal_marker_law(uint8_t on)
         BOARD_MARK_PORT |= _BV(BOARD_MARK_LAW_BIT);
     else
         BOARD_MARK_PORT &= (uint8_t)~_BV(BOARD_MARK_LAW_BIT);
+}
+
+void hal_marker_sig(uint8_t on)
+{
+    if (on)
+        BOARD_MARK_PORT |= _BV(BOARD_MARK_SIG_BIT);
+    else
+        BOARD_MARK_PORT &= (uint8_t)~_BV(BOARD_MARK_SIG_BIT);
 }
 
 void hal_led(uint8_t on)

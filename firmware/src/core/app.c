@@ -6,12 +6,13 @@
 #include "control.h"   /* control_* */
 #include "upload.h"    /* upload_* */
 #include "params.h"    /* params_*, P_* */
+#include "sign.h"      /* sign_setup, sign_poll, sign_state, AUTH_* */
 #include "scout_law.h" /* generated: SCOUT_LAW_NAME */
 
 /* SCOUT_CMD and SCOUT_CMD_RESULT values. */
 enum { CMD_START = 1, CMD_STOP, CMD_HOLD, CMD_RESUME, CMD_ATTACH, CMD_DETACH, CMD_PARAM_RESET,
        CMD_RESET_STATS, CMD_REBOOT };
-enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY, CR_FAR };
+enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY, CR_FAR, CR_AUTH };
 
 /* SCOUT_FLAGS bits. */
 #define FL_ATTACHED 0x0001u
@@ -28,9 +29,16 @@ enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY
 #define FL_ADC_STALE 0x0800u
 
 #define SEV_CRITICAL 2u /* MAV_SEVERITY_CRITICAL */
+#define SEV_WARNING 4u  /* MAV_SEVERITY_WARNING */
 #define SEV_INFO 6u     /* MAV_SEVERITY_INFO */
 #define TELEM_RESERVE 48u /* transmit room kept free of telemetry for requests and acks */
 #define REBOOT_DELAY_MS 50u /* lets the ACK leave before the watchdog reset */
+#define REBOOT_WAIT_MS 1000u /* longest wait for EEPROM records to be written before it */
+/* A signature check (about 9.1 ms) starts only when the next control update is due later than
+   this, so that it never delays one; after SIG_WAIT_MAX_MS it starts anyway (a control period
+   too short to leave room must not lock signed commands out). */
+#define SIG_SLACK_MS 12
+#define SIG_WAIT_MAX_MS 100u
 
 static struct {
     float pv[P_COUNT];      /* parameter values */
@@ -40,15 +48,22 @@ static struct {
     upload_t up;
     uint8_t active, loaded; /* bank of the loaded trajectory; whether one is */
     uint8_t state, reset_cause, param_status;
-    uint8_t hold_by_link, warm, adc_stale, saving, reboot;
+    uint8_t hold_by_link, warm, adc_stale, saving, sign_saving, reboot;
     uint8_t host_seen, up_sys, up_comp;
     uint8_t param_stream;   /* next parameter of a PARAM_REQUEST_LIST, P_COUNT = none */
     uint8_t cmd_cached, last_cmd, last_result;
     uint16_t last_nonce, overruns, link_losses, adc_count;
+    uint16_t verify_since;  /* when the frame awaiting its signature check arrived (ms, low bits) */
     uint32_t last_host_hb, next_due, t0, hold_at, reboot_at;
     uint32_t update_ms, traj_ms, last_telem, next_hb;
     uint32_t cycles_last, cycles_max, updates;
 } app;
+
+/* STATUSTEXTs, in flash. */
+static const char CORE_FLASH txt_link_lost[] = "Scout: host heartbeat lost, holding";
+static const char CORE_FLASH txt_refused[] = "Scout: SETUP_SIGNING refused: not signed with key";
+static const char CORE_FLASH txt_key_set[] = "Scout: signing key set";
+static const char CORE_FLASH txt_signing_off[] = "Scout: signing off";
 
 static uint8_t link_alive(uint32_t now)
 {
@@ -115,7 +130,7 @@ static uint16_t flags_now(uint32_t now)
         f |= FL_OVERRUN;
     if (app.param_status != PS_LOADED)
         f |= FL_PARAM_DEFAULTS;
-    if (app.saving)
+    if (app.saving || app.sign_saving)
         f |= FL_EEPROM_BUSY;
     if (app.warm)
         f |= FL_WARM_RESUME;
@@ -206,7 +221,7 @@ static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
         app.ctl.seg = 0;
         app.hold_by_link = 0;
         app.state = ST_RUNNING;
-        app.next_due = now;
+        app.next_due = now + 1u; /* a fresh tick: the first update runs at once, never late */
         return CR_OK;
     case CMD_STOP:
         if (app.state == ST_BOOT)
@@ -241,7 +256,7 @@ static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
         app.t0 += now - app.hold_at;
         app.hold_by_link = 0;
         app.state = ST_RUNNING;
-        app.next_due = now;
+        app.next_due = now + 1u; /* a fresh tick: the first update runs at once, never late */
         return CR_OK;
     case CMD_ATTACH:
         if (app.state == ST_BOOT)
@@ -363,37 +378,107 @@ static void on_param(const link_event_t *ev)
     send_param((uint8_t)idx); /* the value now in force: new, or unchanged when refused */
 }
 
-void app_rx_byte(uint8_t c)
+/* ---- signing ---- */
+
+/* A frame refused for its signature: nothing is done; answer so that a host that forgot to sign
+   learns why. Replays (and link duplicates) are dropped silently, like duplicate items. */
+static void on_refused(const link_event_t *ev)
 {
-    link_event_t ev;
-    uint32_t now;
-    if (!link_rx_byte(c, &ev))
+    int16_t idx;
+    if (ev->auth == AUTH_REPLAY)
         return;
-    now = hal_millis();
-    switch (ev.kind) {
+    switch (ev->kind) {
+    case EV_COMMAND:
+        link_send_command_ack(ev->sysid, ev->compid, ev->u.cmd.command, ev->u.cmd.nonce, CR_AUTH,
+                              app.state);
+        break;
+    case EV_TRAJ_COUNT:
+        link_send_traj_ack(ev->sysid, ev->compid, ev->u.count.id, UP_ERR_AUTH, 0, 255, 0);
+        break;
+    case EV_TRAJ_ITEM:
+        link_send_traj_ack(ev->sysid, ev->compid, ev->u.item.id, UP_ERR_AUTH, ev->u.item.seq, 255,
+                           0);
+        break;
+    case EV_PARAM_SET:
+        idx = params_find(ev->u.param.id);
+        if (idx >= 0 && idx < P_COUNT)
+            send_param((uint8_t)idx); /* the value in force, unchanged: as for a refused set */
+        break;
+    case EV_SETUP_SIGNING:
+        link_send_text(SEV_WARNING, txt_refused);
+        break;
+    default: /* HEARTBEAT: does not count as the host's */
+        break;
+    }
+}
+
+static void on_setup_signing(const link_event_t *ev)
+{
+    sign_setup(ev->u.setup.key, ev->u.setup.timestamp);
+    app.sign_saving = 1;
+    link_send_text(SEV_INFO, sign_state() == SIGN_ON ? txt_key_set : txt_signing_off);
+}
+
+static void dispatch(const link_event_t *ev)
+{
+    uint32_t now = hal_millis();
+    if (ev->auth != AUTH_OFF && ev->auth != AUTH_OK) {
+        on_refused(ev);
+        return;
+    }
+    switch (ev->kind) {
     case EV_HEARTBEAT:
         app.host_seen = 1;
         app.last_host_hb = now;
         break;
     case EV_COMMAND:
-        on_command(&ev, now);
+        on_command(ev, now);
         break;
     case EV_TRAJ_COUNT:
-        on_count(&ev, now);
+        on_count(ev, now);
         break;
     case EV_TRAJ_ITEM:
-        on_item(&ev, now);
+        on_item(ev, now);
         break;
     case EV_PARAM_SET:
     case EV_PARAM_READ:
-        on_param(&ev);
+        on_param(ev);
         break;
     case EV_PARAM_LIST:
         app.param_stream = 0;
         break;
+    case EV_SETUP_SIGNING:
+        on_setup_signing(ev);
+        break;
     default:
         break;
     }
+}
+
+/* The frame held for its signature check: check it and act on it. */
+static void verify_pending(void)
+{
+    link_event_t ev;
+    if (link_verify(&ev) == LINK_EVENT)
+        dispatch(&ev);
+}
+
+uint8_t app_rx_ready(void)
+{
+    return !link_pending();
+}
+
+void app_rx_byte(uint8_t c)
+{
+    link_event_t ev;
+    uint8_t r;
+    if (link_pending())
+        verify_pending(); /* bytes pushed regardless: the held frame goes first, in order */
+    r = link_rx_byte(c, &ev);
+    if (r == LINK_EVENT)
+        dispatch(&ev);
+    else if (r == LINK_VERIFY)
+        app.verify_since = (uint16_t)hal_millis(); /* checked by app_poll when there is room */
 }
 
 /* ---- the control update ---- */
@@ -525,6 +610,13 @@ void app_poll(void)
     if (app.state == ST_BOOT)
         boot_finish(now);
 
+    if (link_pending() &&
+        (app.state == ST_BOOT || (int32_t)(app.next_due - now) > SIG_SLACK_MS ||
+         (uint16_t)((uint16_t)now - app.verify_since) >= SIG_WAIT_MAX_MS)) {
+        verify_pending();
+        now = hal_millis(); /* the check took ~9 ms: a heartbeat it took is newer than now was */
+    }
+
     upload_poll(&app.up, now, &out);
     send_upload(&out);
 
@@ -534,7 +626,7 @@ void app_poll(void)
         app.hold_by_link = 1;
         app.state = ST_HOLD;
         app.link_losses++;
-        link_send_text(SEV_CRITICAL, "Scout: host heartbeat lost, holding");
+        link_send_text(SEV_CRITICAL, txt_link_lost);
         send_status(now);
     }
 
@@ -555,7 +647,12 @@ void app_poll(void)
 
     if (app.saving)
         app.saving = params_save_poll(app.pv);
+    app.sign_saving = sign_poll(now); /* after the parameters: one EEPROM write at a time */
 
-    if (app.reboot && (int32_t)(now - app.reboot_at) >= 0)
+    /* reboot once the ACK left and the EEPROM records (parameters, signing timestamp) are
+       written, or REBOOT_WAIT_MS later at the latest */
+    if (app.reboot && (int32_t)(now - app.reboot_at) >= 0 &&
+        ((!app.saving && !app.sign_saving) ||
+         (int32_t)(now - app.reboot_at) >= (int32_t)REBOOT_WAIT_MS))
         hal_reboot();
 }

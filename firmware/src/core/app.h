@@ -15,6 +15,10 @@ enum { ST_BOOT = 0, ST_DETACHED, ST_IDLE, ST_RUNNING, ST_HOLD, ST_DONE };
 
 void app_init(uint8_t reset_cause);
 void app_rx_byte(uint8_t c);      /* one byte from the UART */
+/* 0 while a received frame awaits its signature check (done by app_poll when the control
+   schedule leaves room): the main loop then leaves further bytes in the UART buffer.
+   app_rx_byte still works meanwhile (it checks the held frame first). */
+uint8_t app_rx_ready(void);
 uint8_t app_control_due(void);    /* the next control update's time has come */
 void app_control_update(void);    /* one control update (markers, cycles, telemetry) */
 void app_poll(void);              /* everything else: boot, timeouts, heartbeat, EEPROM */

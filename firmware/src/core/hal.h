@@ -15,6 +15,7 @@ uint32_t hal_millis(void);        /* milliseconds since boot (wraps after 49 day
 uint32_t hal_cycles(void);        /* free-running CPU cycle counter (wraps) */
 void hal_marker_update(uint8_t on); /* PA0: whole control update */
 void hal_marker_law(uint8_t on);    /* PA1: control law of both arms */
+void hal_marker_sig(uint8_t on);    /* PA2: signature check of one received frame */
 void hal_led(uint8_t on);           /* status LED */
 
 uint16_t hal_uart_tx_space(void);   /* free bytes in the transmit buffer */

@@ -1,13 +1,16 @@
 /* MAVLink adaptor: frames in -> plain events, values -> frames out (the only MAVLink user). */
 #include <string.h> /* memcpy, memset */
 #include "link.h"   /* declarations */
-#include "hal.h"    /* hal_uart_write, hal_uart_tx_space, hal_flash_read, CORE_FLASH */
+#include "hal.h"    /* hal_uart_write, hal_uart_tx_space, hal_flash_read, hal_cycles, markers */
+#include "sign.h"   /* sign_check, sign_state: signatures are checked here, not by the library */
 
-/* One channel, one receive buffer sized for the largest message we accept (SETUP_SIGNING, 42 B,
-   for later signing support); longer frames are dropped and counted. Helpers static inline, so
-   unused ones cost nothing. Signing is compiled out until keys are provisioned (issue 8). */
+/* One channel, one receive buffer sized for the largest message we accept (SETUP_SIGNING, 42 B);
+   longer frames are dropped and counted. Helpers static inline, so unused ones cost nothing.
+   Frames we send are unsigned (stock tools read them); received signatures are checked by
+   sign.c (the library's checker keeps its SHA-256 tables in RAM), so the library's own signing
+   code is compiled out. */
 #define MAVLINK_COMM_NUM_BUFFERS 1
-#define MAVLINK_MAX_PAYLOAD_LEN 48
+#define MAVLINK_MAX_PAYLOAD_LEN 42
 #define MAVLINK_HELPER static inline
 #define MAVLINK_USE_CONVENIENCE_FUNCTIONS
 #define MAVLINK_NO_SIGN_PACKET
@@ -24,6 +27,7 @@ static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (aut
 static mavlink_status_t mav_status;
 static mavlink_message_t rxmsg; /* the only message buffer */
 static uint8_t tx_drop;
+static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify */
 
 link_stats_t link_stats;
 
@@ -81,6 +85,8 @@ void link_init(uint8_t sysid)
     mavlink_system.sysid = sysid;
     mavlink_system.compid = MAV_COMP_ID_AUTOPILOT1;
     tx_drop = 0;
+    pending = 0;
+    sign_init();
 }
 
 void link_set_sysid(uint8_t sysid)
@@ -168,6 +174,16 @@ static uint8_t decode(link_event_t *ev)
         ev->kind = EV_PARAM_LIST;
         return 1;
     }
+    case MAVLINK_MSG_ID_SETUP_SIGNING: {
+        mavlink_setup_signing_t m;
+        mavlink_msg_setup_signing_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_SETUP_SIGNING;
+        memcpy(ev->u.setup.key, m.secret_key, sizeof ev->u.setup.key);
+        ev->u.setup.timestamp = m.initial_timestamp;
+        return 1;
+    }
     default:
         break;
     }
@@ -175,18 +191,96 @@ static uint8_t decode(link_event_t *ev)
     return 0;
 }
 
+/* Messages that need a signature once a key is provisioned: whatever moves the robot, changes
+   its parameters, keys or trajectory, or keeps a run alive (the host heartbeat). */
+static uint8_t needs_signature(uint32_t msgid)
+{
+    return msgid == MAVLINK_MSG_ID_HEARTBEAT || msgid == MAVLINK_MSG_ID_SCOUT_COMMAND ||
+           msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_COUNT || msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_ITEM ||
+           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING;
+}
+
+/* Of those, the ones after which the signing timestamp is saved at once, so that they cannot be
+   replayed after a reset (the others are covered by the once-a-minute save). */
+static uint8_t save_timestamp_after(uint32_t msgid)
+{
+    return msgid == MAVLINK_MSG_ID_SCOUT_COMMAND || msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_COUNT ||
+           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING;
+}
+
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
 {
     mavlink_status_t r; /* receives the parse-error count of this byte */
-    uint8_t res = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
+    uint8_t res, st;
+    if (pending) { /* the caller skipped link_verify: the held frame is lost, never taken */
+        pending = 0;
+        link_stats.rx_ignored++;
+    }
+    res = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
     link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
     if (res == MAVLINK_FRAMING_INCOMPLETE)
-        return 0;
+        return LINK_NONE;
     if (res != MAVLINK_FRAMING_OK) {
         link_stats.rx_bad++;
-        return 0;
+        return LINK_NONE;
     }
-    return decode(ev);
+    if (!decode(ev))
+        return LINK_NONE;
+    ev->auth = AUTH_OFF;
+    st = sign_state();
+    if (st == SIGN_OFF || !needs_signature(rxmsg.msgid))
+        return LINK_EVENT;
+    if (st == SIGN_BROKEN) { /* no key to check against: refuse (fail closed) */
+        ev->auth = AUTH_BAD;
+        link_stats.rx_bad_sig++;
+        return LINK_EVENT;
+    }
+    if (!(rxmsg.incompat_flags & MAVLINK_IFLAG_SIGNED)) { /* MAVLink 1 frames land here too */
+        ev->auth = AUTH_UNSIGNED;
+        link_stats.rx_unsigned++;
+        return LINK_EVENT;
+    }
+    pending = 1;
+    return LINK_VERIFY;
+}
+
+uint8_t link_pending(void)
+{
+    return pending;
+}
+
+uint8_t link_verify(link_event_t *ev)
+{
+    uint8_t hdr[SIGN_HEADER_LEN]; /* the header as it was on the wire */
+    uint32_t c0;
+    if (!pending) {
+        ev->kind = 0;
+        return LINK_NONE;
+    }
+    pending = 0;
+    decode(ev); /* it was for us when held */
+    hdr[0] = rxmsg.magic;
+    hdr[1] = rxmsg.len;
+    hdr[2] = rxmsg.incompat_flags;
+    hdr[3] = rxmsg.compat_flags;
+    hdr[4] = rxmsg.seq;
+    hdr[5] = rxmsg.sysid;
+    hdr[6] = rxmsg.compid;
+    hdr[7] = (uint8_t)(rxmsg.msgid & 0xFFu);
+    hdr[8] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
+    hdr[9] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
+    hal_marker_sig(1);
+    c0 = hal_cycles();
+    ev->auth = sign_check(hdr, (const uint8_t *)_MAV_PAYLOAD(&rxmsg), rxmsg.len, rxmsg.ck,
+                          rxmsg.signature, rxmsg.sysid, rxmsg.compid,
+                          save_timestamp_after(rxmsg.msgid));
+    link_stats.sig_cycles = hal_cycles() - c0;
+    hal_marker_sig(0);
+    if (ev->auth == AUTH_BAD)
+        link_stats.rx_bad_sig++;
+    else if (ev->auth == AUTH_REPLAY)
+        link_stats.rx_replay++;
+    return LINK_EVENT;
 }
 
 void link_send_heartbeat(uint8_t state, uint8_t attached, uint8_t critical)
@@ -207,7 +301,9 @@ void link_send_status(const link_status_t *s)
                                   TRAJ_CAPACITY, s->period_ms, s->cycles_max, s->updates,
                                   s->overruns, link_stats.rx_bad, link_stats.rx_ignored,
                                   s->rx_overflow, link_stats.tx_dropped, s->link_losses,
-                                  s->stack_free, s->ram_static, s->law);
+                                  s->stack_free, s->ram_static, s->law, sign_state(),
+                                  link_stats.rx_unsigned, link_stats.rx_bad_sig,
+                                  link_stats.rx_replay, link_stats.sig_cycles, sign_timestamp());
 }
 
 void link_send_telemetry(const link_telemetry_t *t)
@@ -245,7 +341,10 @@ void link_send_text(uint8_t severity, const char *text)
     char buf[50];
     uint8_t n;
     memset(buf, 0, sizeof buf);
-    for (n = 0; n < sizeof buf && text[n]; n++)
-        buf[n] = text[n];
+    for (n = 0; n < sizeof buf; n++) {
+        hal_flash_read(&buf[n], &text[n], 1);
+        if (!buf[n])
+            break;
+    }
     mavlink_msg_statustext_send(MAVLINK_COMM_0, severity, buf, 0, 0);
 }

@@ -5,6 +5,7 @@
 #include <stdint.h> /* fixed-width integers */
 #include "scout.h"  /* SCOUT_CH */
 #include "traj.h"   /* waypoint_t */
+#include "sign.h"   /* AUTH_*, SIGN_KEY_LEN */
 
 enum {
     EV_HEARTBEAT = 1, /* from another system (the host) */
@@ -13,17 +14,28 @@ enum {
     EV_TRAJ_ITEM,
     EV_PARAM_SET,
     EV_PARAM_READ,
-    EV_PARAM_LIST
+    EV_PARAM_LIST,
+    EV_SETUP_SIGNING
+};
+
+/* link_rx_byte results. */
+enum {
+    LINK_NONE = 0,  /* nothing complete (or a frame dropped and counted) */
+    LINK_EVENT = 1, /* ev filled: act on it (its auth says whether it may act) */
+    LINK_VERIFY = 2 /* a signed frame awaits its signature check: call link_verify before the
+                       next byte (the frame is held in the one receive buffer) */
 };
 
 typedef struct {
     uint8_t kind;
+    uint8_t auth;          /* AUTH_*: AUTH_OFF / AUTH_OK may act, the others are refused */
     uint8_t sysid, compid; /* sender */
     union {
         struct { uint8_t command; uint16_t nonce, traj_id; } cmd;
         struct { uint16_t id, count; float ff_scale; } count;
         struct { uint16_t id, seq; waypoint_t wp; } item;
         struct { char id[16]; int16_t index; float value; } param;
+        struct { uint8_t key[SIGN_KEY_LEN]; uint64_t timestamp; } setup;
     } u;
 } link_event_t;
 
@@ -31,14 +43,24 @@ typedef struct {
     uint16_t rx_bad;      /* bad CRC, unknown id, parser errors */
     uint16_t rx_ignored;  /* valid but not for us or not handled */
     uint16_t tx_dropped;  /* frames that did not fit the transmit buffer */
+    uint16_t rx_unsigned; /* protected frames without a signature while a key is provisioned */
+    uint16_t rx_bad_sig;  /* protected frames whose signature does not match */
+    uint16_t rx_replay;   /* signed frames with a stale timestamp */
+    uint32_t sig_cycles;  /* cost of the last signature check */
 } link_stats_t;
 
 extern link_stats_t link_stats;
 
 void link_init(uint8_t sysid);
 void link_set_sysid(uint8_t sysid);
-/* One received byte; returns 1 and fills ev when it completes a frame for us. */
+/* One received byte: LINK_EVENT when it completes a frame for us (ev filled), LINK_VERIFY when
+   that frame must first have its signature checked (link_verify), else LINK_NONE. With a key
+   provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING
+   need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev);
+/* Check the held frame's signature (SHA-256, marker PA2) and fill ev; returns LINK_EVENT. */
+uint8_t link_verify(link_event_t *ev);
+uint8_t link_pending(void); /* a frame awaits link_verify */
 
 /* Bytes on the wire of an unsigned MAVLink 2 frame with payload_len bytes. */
 #define LINK_FRAME_LEN(payload_len) ((uint16_t)(12u + (payload_len)))
@@ -73,6 +95,8 @@ void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t re
 void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,
                            uint8_t result, uint8_t state);
 void link_send_param_value(const char *id, float value, uint16_t count, uint16_t index);
-void link_send_text(uint8_t severity, const char *text); /* STATUSTEXT, text <= 50 chars */
+/* STATUSTEXT; text is a CORE_FLASH string of at most 50 chars (string literals would take RAM
+   on the AVR). */
+void link_send_text(uint8_t severity, const char *text);
 
 #endif

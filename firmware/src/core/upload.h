@@ -12,7 +12,7 @@
 enum {
     UP_ACCEPTED = 0, UP_ERR_COUNT = 1, UP_ERR_BUSY = 2, UP_ERR_TIME_ORDER = 3,
     UP_ERR_JOINT_LIMIT = 4, UP_ERR_FF_SCALE = 5, UP_ERR_TIMEOUT = 6, UP_ERR_CANCELLED = 7,
-    UP_ERR_NO_UPLOAD = 8
+    UP_ERR_NO_UPLOAD = 8, UP_ERR_AUTH = 9 /* AUTH: answered by the app, not this module */
 };
 
 enum { UP_SEND_REQUEST = 1, UP_SEND_ACK = 2 };

@@ -1,0 +1,48 @@
+"""Fixtures of the robustness tests: the firmware build and its host-compiled logic (the helpers of
+tests/firmware, reused), the generated dialect module."""
+import importlib.util
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "firmware"))
+
+from fwtest import GEN, HOST_DIR, HostFirmware, build_core, load_core, run_make  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def firmware_build():
+    if shutil.which("avr-gcc") is None:
+        pytest.fail("avr-gcc missing: run `make deps` (as root)")
+    return run_make("firmware")
+
+
+@pytest.fixture(scope="session")
+def mav(firmware_build):
+    spec = importlib.util.spec_from_file_location(
+        "scout_mavlink", GEN / "mavlink" / "python" / "scout_mavlink.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def core(firmware_build):
+    # a file of its own: tests/firmware may have the default one loaded in this session
+    lib = load_core(build_core(HOST_DIR / "libscout_core_robustness.so"))
+    import ctypes
+    lib.sha256_init.argtypes = [ctypes.c_void_p]
+    lib.sha256_update.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint16]
+    lib.sha256_final.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint8]
+    for f in (lib.sha256_init, lib.sha256_update, lib.sha256_final):
+        f.restype = None
+    return lib
+
+
+@pytest.fixture
+def fw(core, mav):
+    f = HostFirmware(core, mav)
+    f.boot()
+    return f
