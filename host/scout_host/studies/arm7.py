@@ -44,7 +44,7 @@ def scaling(robot, samples: int = 12) -> list[dict]:
 
 
 @case("arm7-helix", "Four 7-DoF arms on the helix with 5 kg; independent vs uniform solve time",
-      minutes=12, robots=("arm7",))
+      minutes=9, robots=("arm7",))
 def arm7_helix(ctx) -> CaseResult:
     robot = load_robot("arm7")
     spread, centre = geometry_check(robot)

@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     res = {"machine": {"cpus": os.cpu_count()}}
     print("law cost per step (exact SDRE vs generated laws)", flush=True)
     res["law_costs"] = (law_costs("scout3", "line_traj", ["exact", "psa0", "psa1", "psa2", "closed"])
-                        + law_costs("planar3", "planar_circle", ["exact", "psa1", "closed"], "planar"))
+                        + law_costs("planar3", "planar_circle", ["exact", "psa1", "psa2"], "planar"))
     print("uniform vs independent solve time by state size", flush=True)
     res["state_sizes"] = state_sizes()
     res["cases"] = [] if args.skip_cases else case_times(cases)

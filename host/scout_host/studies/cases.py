@@ -24,5 +24,8 @@ def case(name: str, title: str, minutes: float, robots: tuple = ()):
 
 
 def load_all() -> dict[str, Case]:
-    from . import arm7, planar, scout, thesis  # noqa: F401  (each registers its cases)
+    from . import scout  # noqa: F401, I001  (each registers its cases; Scout first)
+    from . import planar  # noqa: F401
+    from . import arm7  # noqa: F401
+    from . import thesis  # noqa: F401
     return CASES

@@ -109,21 +109,27 @@ def _pair(a, b):
 
 
 def _diff_note(traj, dl, dr, S) -> list[str]:
+    el, er = 100 * (dl / S["left"] - 1), 100 * (dr / S["right"] - 1)
+    if max(abs(el), abs(er)) < 2:
+        return [f"The arms alone agree with the study's {S['left']} / {S['right']} kg within "
+                f"{el:+.1f} / {er:+.1f} %."]
     return [f"The arms alone differ from the study's {S['left']} / {S['right']} kg by "
-            f"{100 * (dl / S['left'] - 1):+.0f} / {100 * (dr / S['right'] - 1):+.0f} %. Unknowns the "
-            "study leaves open move them (link inertias about the other axes do not act; the COM "
-            "positions are the printed ones), as does its unstated criterion (a tracking-error "
-            "tolerance would lower a DLCC); nothing was tuned to its number."]
+            f"{el:+.0f} / {er:+.0f} %. On the line the same model agrees within 0.5 %, so the model "
+            "and the criterion are not the cause in general; on the circle the left arm binds at "
+            "t = 0 (joint 1 holding the outstretched arm while the path already moves at 0.5 m/s). "
+            "Starting the arms at rest instead (a velocity jump onto the path) fails far below "
+            "either number, so that is not the study's setup either; we found no reading that "
+            "gives 1.09 kg and tuned nothing to it."]
 
 
 @case("planar-circle", "Planar 2 x 3-DoF, circle: DLCCs alone (1.09, 2.29 kg) and cooperating (10.2 kg)",
-      minutes=8, robots=("planar3",))
+      minutes=20, robots=("planar3",))
 def planar_circle(ctx) -> CaseResult:
     return _planar(ctx, "planar_circle")
 
 
 @case("planar-line", "Planar 2 x 3-DoF, line: DLCCs alone (3.515, 3.21 kg) and cooperating (10.67 kg)",
-      minutes=8, robots=("planar3",))
+      minutes=18, robots=("planar3",))
 def planar_line(ctx) -> CaseResult:
     return _planar(ctx, "planar_line")
 

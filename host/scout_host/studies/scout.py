@@ -28,7 +28,7 @@ def _full(ctx, specs: dict) -> dict:
     return dict(zip(specs, ctx.runner.map(evaluate_full, list(specs.values()))))
 
 
-@case("scout-alone", "Scout rigid: each arm alone at its DLCC (line_traj)", minutes=3, robots=("scout3",))
+@case("scout-alone", "Scout rigid: each arm alone at its DLCC (line_traj)", minutes=8, robots=("scout3",))
 def scout_alone(ctx) -> CaseResult:
     named = {"left exact": alone(0), "right exact": alone(1), "left psa1": alone(0, "psa1"),
              "left wrench": RunSpec(robot="scout3", traj="line_traj", arms=(0,), mode="coop")}
@@ -73,7 +73,7 @@ def scout_alone(ctx) -> CaseResult:
     ], details={"searches": res}, figures=[fig, "scout_alone_dlcc.png"])
 
 
-@case("scout-coop", "Scout rigid: two arms cooperating at 0.558 kg (OLD, Qbar = I)", minutes=1.5, robots=("scout3",))
+@case("scout-coop", "Scout rigid: two arms cooperating at 0.558 kg (OLD, Qbar = I)", minutes=0.5, robots=("scout3",))
 def scout_coop(ctx) -> CaseResult:
     P = 0.558
     specs = {"OLD": coop(payload=P), "OLD uniform": coop(payload=P, structure="uniform"),
@@ -125,7 +125,7 @@ def scout_coop(ctx) -> CaseResult:
     ], details={k: v.summary() for k, v in full.items()}, figures=[fig])
 
 
-@case("scout-coop-dlcc", "Scout rigid: cooperative DLCC (OLD, Qbar = I)", minutes=4, robots=("scout3",))
+@case("scout-coop-dlcc", "Scout rigid: cooperative DLCC (OLD, Qbar = I)", minutes=8, robots=("scout3",))
 def scout_coop_dlcc(ctx) -> CaseResult:
     named = {"OLD exact": coop(), "equal split": coop(share="equal"), "OLD psa1": coop(law="psa1")}
     res = ctx.dlcc(named, hi=1.0, tol=TOL)
@@ -164,7 +164,7 @@ def scout_coop_dlcc(ctx) -> CaseResult:
     ], details={"searches": res, "at_dlcc": at.summary()}, figures=[fig, "scout_coop_dlcc_search.png"])
 
 
-@case("scout-flex", "Scout flexible joints: cooperative at 0.5 kg", minutes=1, robots=("scout3_flex",))
+@case("scout-flex", "Scout flexible joints: cooperative at 0.5 kg", minutes=2, robots=("scout3_flex",))
 def scout_flex(ctx) -> CaseResult:
     P = 0.5
     specs = {"deflection reference": coop(robot="scout3_flex", payload=P),
@@ -198,7 +198,7 @@ def scout_flex(ctx) -> CaseResult:
     ], details={k: v.summary() for k, v in full.items()}, figures=[fig])
 
 
-@case("scout-qbar-grid", "Scout cooperative DLCC over a grid of Qbar_l (Qbar_r = I)", minutes=3,
+@case("scout-qbar-grid", "Scout cooperative DLCC over a grid of Qbar_l (Qbar_r = I)", minutes=5,
       robots=("scout3",))
 def scout_qbar_grid(ctx) -> CaseResult:
     grid = (0.25, 0.5, 0.7, 1.0, 1.4, 2.0, 4.0)

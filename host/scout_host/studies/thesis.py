@@ -15,7 +15,7 @@ def _fmt_m(m: dict) -> str:
             f"settling {m['settling_s'] * 1e3:.1f} ms")
 
 
-@case("thesis-tendon", "Thesis: tendon force regulation, SDRE vs fixed gains (0 -> 40 -> 45 N)", minutes=0.5)
+@case("thesis-tendon", "Thesis: tendon force regulation, SDRE vs fixed gains (0 -> 40 -> 45 N)", minutes=0.2)
 def thesis_tendon(ctx) -> CaseResult:
     res = dict(zip(("sdre", "fixed"), ctx.runner.map(sj.simulate_tendon, [False, True])))
     d = sj.data()["tendon"]
@@ -54,7 +54,7 @@ def thesis_tendon(ctx) -> CaseResult:
 
 
 @case("thesis-flexjoint", "Thesis: flexible joint SDRE vs fixed gains, with and without load; gain "
-      "update rate", minutes=3)
+      "update rate", minutes=0.5)
 def thesis_flexjoint(ctx) -> CaseResult:
     d = sj.data()["flexjoint"]
     specs = {f"{law} {'loaded' if ld else 'unloaded'}": sj.FlexRun(law, ld)
@@ -100,13 +100,16 @@ def thesis_flexjoint(ctx) -> CaseResult:
         "link (desired state: its equilibrium, where the spring is twice as stiff). Fixed gains: the "
         "Riccati gain of the unloaded, undeflected joint.",
         "Gain update rate: the loop runs at 10 kHz, the SDRE gain is recomputed at the rate shown and "
-        "held in between; compared with recomputing every step (loaded case).",
+        "held in between; compared with recomputing every step (loaded case). With the ASSUMED "
+        "spring the gain changes little over the step (k from 2x to 1x), so even the slowest rate "
+        "tried stays within the tolerance; the chapter's ~200 Hz belongs to its unprinted spring "
+        "law and criterion, and a stiffer k2 would move ours up. Nothing was tuned to reach it.",
     ], details={k: {kk: vv for kk, vv in v.items() if kk != "q_coarse"} for k, v in res.items()},
         figures=["thesis_flexjoint.png"])
 
 
 @case("thesis-backstepping", "Thesis: backstepping, gain sweeps, saturation |u| < 0.0005, delays 0..1 ms",
-      minutes=3)
+      minutes=2)
 def thesis_backstepping(ctx) -> CaseResult:
     d = sj.data()["backstepping"]
     K1n, K2n = d["nominal_K1"], d["nominal_K2"]
@@ -161,5 +164,8 @@ def thesis_backstepping(ctx) -> CaseResult:
         "The design model keeps the given dampings (strict-feedback all the same); the chapter's "
         "undamped fourth-order form on the damped plant is the 'undamped design' row.",
         "The virtual inputs' derivatives are exact (sympy), not numerical.",
+        "The K1 and K2 sweeps give nearly the same responses: the linear z-dynamics of "
+        "backstepping have the characteristic polynomial s^2 + (K1 + K2) s + K1 K2 + 1 in the "
+        "first two errors, symmetric in K1 and K2.",
     ], details={k: {kk: vv for kk, vv in v.items() if kk != "q_coarse"} for k, v in res.items()},
         figures=["thesis_backstepping.png"])
