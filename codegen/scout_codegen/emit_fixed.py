@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .emit_table import c_node_lookup, strides as grid_strides
 from .outputs import c_float as _f
 
 AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
@@ -84,23 +85,11 @@ static int16_t scout_q15(float v)
 def c_feedback(law) -> str:
     """static void scout_law_feedback(x, e, ufb): ufb = G(x) e (the caller negates)."""
     nsel = len(law.select)
-    strides, stride = [], 1
-    for m in reversed(law.shape):
-        strides.insert(0, stride)
-        stride *= m
     L = ["static void scout_law_feedback(const float x[SCOUT_LAW_NX], const float e[SCOUT_LAW_NX],",
          "                               float ufb[SCOUT_LAW_NJ])", "{",
          "    int node = 0;", "    int16_t zq[SCOUT_LAW_NM];", "    int16_t eq[SCOUT_LAW_NX];",
          "    zq[0] = 0;   /* unused: the constant term takes eps directly */"]
-    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides)):
-        L += ["    {",
-              f"        float f = (x[{i}] - ({_f(lo)})) * {_f(1 / law.h)} + 0.5F;",
-              "        if (f < 0.0F) f = 0.0F;",
-              f"        if (f > {_f(size - 1)}) f = {_f(size - 1)};",
-              "        const int i = (int)f;",
-              f"        node += i * {st};",
-              f"        zq[{k + 1}] = scout_q15((x[{i}] - ({_f(lo)} + {_f(law.h)} * (float)i)) * scout_law_inv_r[{k + 1}]);",
-              "    }"]
+    L += c_node_lookup(law, lambda k, e: f"zq[{k + 1}] = scout_q15(({e}) * scout_law_inv_r[{k + 1}]);")
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
     L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);",
@@ -127,16 +116,12 @@ def py_mirror(law) -> str:
     """The same integer arithmetic in Python (float64 where C uses float32)."""
     beta, lam, r, rho = quantise(law)
     nsel = len(law.select)
-    strides, stride = [], 1
-    for m in reversed(law.shape):
-        strides.insert(0, stride)
-        stride *= m
     rows = ",\n".join("    " + repr([int(v) for v in node.ravel()]) for node in beta)
     sel = "\n".join(
         f"    f = min(max((x[{i}] - ({float(lo)!r})) * {1 / law.h!r} + 0.5, 0.0), {float(size - 1)!r})\n"
         f"    i = int(f)\n    node += i * {st}\n"
         f"    zq[{k + 1}] = _q15((x[{i}] - ({float(lo)!r} + {law.h!r} * i)) * {32767 / r[k + 1]!r})"
-        for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides)))
+        for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, grid_strides(law))))
     vel = "\n".join(f"    zq[{nsel + 1 + k}] = _q15(x[{i}] * {32767 / r[nsel + 1 + k]!r})"
                     for k, i in enumerate(law.zidx[nsel:]))
     return f'''

@@ -45,24 +45,36 @@ static const float *const scout_law_tables[{nm}] = {{{index}}};
 """
 
 
+def strides(law) -> list[int]:
+    """Row-major strides of the grid (node = sum i_k stride_k), as law.all_nodes() orders them."""
+    out, stride = [], 1
+    for m in reversed(law.shape):
+        out.insert(0, stride)
+        stride *= m
+    return out
+
+
+def c_node_lookup(law, store) -> list[str]:
+    """C lines that find the nearest node (clamped to the grid) into `node` and hand each
+    selecting joint's offset from it to store(k, c_expression) -> a C statement."""
+    L = []
+    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides(law))):
+        L += ["    {",
+              f"        float f = (x[{i}] - ({_f(lo)})) * {_f(1 / law.h)} + 0.5F;",
+              "        if (f < 0.0F) f = 0.0F;",
+              f"        if (f > {_f(size - 1)}) f = {_f(size - 1)};",
+              "        const int i = (int)f;",
+              f"        node += i * {st};",
+              "        " + store(k, f"x[{i}] - ({_f(lo)} + {_f(law.h)} * (float)i)"),
+              "    }"]
+    return L
+
+
 def c_gain_lines(law) -> str:
     nsel, nz = len(law.select), len(law.zidx)
     L = ["    /* nearest grid node (clamped to the grid), then z = offsets from it and velocities */",
          "    int node = 0;", f"    float z[{nz}];"]
-    stride = 1
-    strides = []
-    for m in reversed(law.shape):
-        strides.insert(0, stride)
-        stride *= m
-    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, strides)):
-        L += ["    {",
-              f"        float f = (x[{i}] - ({_f(lo)})) * {_f(1 / law.h)} + 0.5F;",
-              f"        if (f < 0.0F) f = 0.0F;",
-              f"        if (f > {_f(size - 1)}) f = {_f(size - 1)};",
-              "        const int i = (int)f;",
-              f"        node += i * {st};",
-              f"        z[{k}] = x[{i}] - ({_f(lo)} + {_f(law.h)} * (float)i);",
-              "    }"]
+    L += c_node_lookup(law, lambda k, e: f"z[{k}] = {e};")
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    z[{nsel + k}] = x[{i}];")
     L += ["    for (int k = 0; k < SCOUT_LAW_NJ * SCOUT_LAW_NX; k++) {",
@@ -85,12 +97,8 @@ def py_preamble(law) -> str:
 def py_gain_lines(law) -> str:
     """Python mirror of c_gain_lines (float64 tables; the C unit holds them rounded to float32)."""
     nsel = len(law.select)
-    strides, stride = [], 1
-    for m in reversed(law.shape):
-        strides.insert(0, stride)
-        stride *= m
     L = ["    node = 0", "    z = []"]
-    for i, lo, size, st in zip(law.select, law.lo, law.shape, strides):
+    for i, lo, size, st in zip(law.select, law.lo, law.shape, strides(law)):
         L += [f"    f = min(max((x[{i}] - ({float(lo)!r})) * {1 / law.h!r} + 0.5, 0.0), {float(size - 1)!r})",
               "    i = int(f)",
               f"    node += i * {st}",
