@@ -3,11 +3,15 @@
 #include <avr/sleep.h>     /* idle sleep between interrupts */
 #include "avr/periph.h"    /* *_init, uart_getc, watchdog_*, stack_scan_step, reset_cause */
 #include "core/app.h"      /* app_* */
+#include "core/hal.h"      /* hal_millis */
 
 int main(void)
 {
+    uint32_t polled = 0;
+    uint8_t first = 1;
+
     gpio_init();
-    servo_pwm_init(); /* all outputs disconnected: no pulse until the logic attaches one */
+    servo_pwm_init(); /* resumes the pulses of before a warm reset, else all outputs off */
     systick_init();
     cycles_init();
     uart_init();
@@ -19,20 +23,32 @@ int main(void)
     set_sleep_mode(SLEEP_MODE_IDLE);
     for (;;) {
         int16_t c;
+        uint8_t got = 0;
+        uint32_t now;
         watchdog_kick();
-        while (app_rx_ready() && (c = uart_getc()) >= 0)
+        while (app_rx_ready() && (c = uart_getc()) >= 0) {
             app_rx_byte((uint8_t)c);
+            got = 1;
+        }
         if (app_control_due())
             app_control_update();
-        app_poll();
-        if (app_control_due()) /* e.g. a signed START, checked and taken in app_poll */
-            app_control_update();
-        stack_scan_step();
+        /* Housekeeping once per millisecond, or at once after received bytes: the other
+           wake-ups (ADC, servo timers) need no pass, and skipping it keeps the CPU asleep. */
+        now = hal_millis();
+        if (got || first || now != polled) {
+            polled = now;
+            first = 0;
+            app_poll();
+            if (app_control_due()) /* e.g. a signed START, checked and taken in app_poll */
+                app_control_update();
+            stack_scan_step();
+        }
 
-        /* Sleep until the next interrupt (1 kHz tick at the latest) unless a byte is waiting;
-           sei just before sleep_cpu cannot lose a wake-up (the next instruction runs first). */
+        /* Sleep until the next interrupt (1 kHz tick at the latest) unless a byte can be taken
+           (one waiting behind a frame held for its signature check cannot: app_poll checks the
+           frame at the next tick); sei just before sleep_cpu cannot lose a wake-up. */
         cli();
-        if (!uart_rx_pending()) {
+        if (!(uart_rx_pending() && app_rx_ready())) {
             sleep_enable();
             sei();
             sleep_cpu();

@@ -18,6 +18,7 @@ uint16_t stub_rx_overflow;
 /* ADC: sums of ADC_OVERSAMPLE samples per channel, advanced by the tests. */
 uint16_t stub_adc_sum[SCOUT_CH];
 uint16_t stub_adc_count;
+uint16_t stub_adc_starts; /* hal_adc_start calls */
 uint8_t stub_adc_full = 1;
 
 /* Servos. */
@@ -50,6 +51,7 @@ void stub_reset(void)
     stub_rx_overflow = 0;
     memset(stub_adc_sum, 0, sizeof stub_adc_sum);
     stub_adc_count = 0;
+    stub_adc_starts = 0;
     stub_adc_full = 1;
     memset(stub_servo_cur, 0, sizeof stub_servo_cur);
     memset(stub_servo_target, 0, sizeof stub_servo_target);
@@ -100,6 +102,7 @@ uint8_t hal_adc_read(uint16_t sums[SCOUT_CH], uint16_t *count)
     *count = stub_adc_count;
     return stub_adc_full;
 }
+void hal_adc_start(void) { stub_adc_starts++; }
 
 void hal_servo_command(uint8_t ch, uint16_t target, uint8_t speed)
 {

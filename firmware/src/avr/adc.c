@@ -1,15 +1,17 @@
-/* Potentiometer sampling: continuous ADC conversions, summed per channel in blocks of 4. */
+/* Potentiometer sampling: on request, one block of ADC_OVERSAMPLE rounds summed per channel. */
+/* Between blocks the ADC idles and does not wake the CPU (the simulator then skips the idle
+   time); the logic requests a block just before each control update. */
 #include <avr/io.h>        /* ADMUX, ADCSRA, ADCSRB, ADC */
 #include <avr/interrupt.h> /* ISR, cli */
 #include "board.h"         /* BOARD_POT_ADC_CHANNELS, BOARD_ADC_REF */
-#include "core/hal.h"      /* hal_adc_read */
+#include "core/hal.h"      /* hal_adc_read, hal_adc_start */
 #include "avr/periph.h"    /* adc_init */
 
 static const uint8_t mux[SCOUT_CH] = BOARD_POT_ADC_CHANNELS;
 static uint16_t acc[SCOUT_CH];           /* block being summed */
 static volatile uint16_t sums[SCOUT_CH]; /* last complete block: ADC_OVERSAMPLE samples each */
 static volatile uint16_t conversions;
-static volatile uint8_t ready;
+static volatile uint8_t ready, busy;
 static uint8_t cur, rounds;
 
 static void start(uint8_t c)
@@ -18,8 +20,8 @@ static void start(uint8_t c)
     ADCSRA |= _BV(ADSC);
 }
 
-/* 13 ADC clocks at 125 kHz = 104 us per conversion: a round of six channels every 624 us, a
-   complete block (4 rounds) every 2.5 ms. */
+/* 13 ADC clocks at 125 kHz = 104 us per conversion: a round of six channels takes 624 us, a
+   block (4 rounds) 2.5 ms (< HAL_ADC_BLOCK_MS). */
 ISR(ADC_vect)
 {
     uint8_t c;
@@ -28,15 +30,29 @@ ISR(ADC_vect)
     if (++cur == SCOUT_CH) {
         cur = 0;
         if (++rounds == ADC_OVERSAMPLE) {
-            rounds = 0;
             for (c = 0; c < SCOUT_CH; c++) {
                 sums[c] = acc[c];
                 acc[c] = 0;
             }
             ready = 1;
+            busy = 0;
+            return; /* idle until the next request */
         }
     }
     start(cur);
+}
+
+void hal_adc_start(void)
+{
+    uint8_t sreg = SREG;
+    cli();
+    if (!busy) {
+        busy = 1;
+        cur = 0;
+        rounds = 0;
+        start(0);
+    }
+    SREG = sreg;
 }
 
 void adc_init(void)
@@ -44,9 +60,8 @@ void adc_init(void)
     DIDR0 = 0x3Fu;                 /* digital input buffers off on A0..A5 */
     ADCSRB = 0;                    /* MUX5 = 0: channels 0..7 */
     ADCSRA = _BV(ADEN) | _BV(ADIE) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0); /* clk / 128 */
-    cur = 0;
-    rounds = 0;
-    start(0);
+    busy = 0;
+    hal_adc_start(); /* the first block, for the boot measurement */
 }
 
 uint8_t hal_adc_read(uint16_t out[SCOUT_CH], uint16_t *count)

@@ -609,6 +609,9 @@ void app_poll(void)
 
     if (app.state == ST_BOOT)
         boot_finish(now);
+    /* the pots' block for the next update (the ADC idles in between: fewer wake-ups) */
+    if ((int32_t)(app.next_due - now) <= (int32_t)HAL_ADC_BLOCK_MS)
+        hal_adc_start();
 
     if (link_pending() &&
         (app.state == ST_BOOT || (int32_t)(app.next_due - now) > SIG_SLACK_MS ||

@@ -25,6 +25,10 @@ uint16_t hal_uart_rx_overflow(void); /* bytes lost to a full receive buffer sinc
 /* Potentiometers: sums[c] = sum of ADC_OVERSAMPLE consecutive samples of channel c (the last
    complete block). Returns 1 once a block exists; *count = conversions since boot (staleness). */
 uint8_t hal_adc_read(uint16_t sums[SCOUT_CH], uint16_t *count);
+/* Start sampling one block (no-op while one is being sampled); it is complete within
+   HAL_ADC_BLOCK_MS. Between blocks the ADC is idle. */
+void hal_adc_start(void);
+#define HAL_ADC_BLOCK_MS 3u
 
 /* Servos (pulse widths in 0.5 us ticks). Changes take effect at the next 20 ms frame boundary. */
 void hal_servo_command(uint8_t ch, uint16_t target, uint8_t speed); /* ramp toward target */
