@@ -11,12 +11,14 @@ int main(void)
     uint8_t first = 1;
 
     gpio_init();
-    servo_pwm_init(); /* resumes the pulses of before a warm reset, else all outputs off */
+    servo_pwm_init(); /* all outputs disconnected, timers stopped */
     systick_init();
     cycles_init();
+    app_init_early(reset_cause()); /* after a warm reset: re-attaches the pulses of before it */
+    servo_pwm_start();             /* so that they continue in the very first frame */
     uart_init();
     adc_init();
-    app_init(reset_cause());
+    app_init_late();
     watchdog_start();
     sei();
 

@@ -141,11 +141,30 @@ def pulses_around(r, t_reset):
     return before, P[k:], detached, changed
 
 
+class PulseLog:
+    """Every complete pulse per servo, (rising-edge cycle, width in cycles), from the replies."""
+
+    def __init__(self):
+        self.pulses = [[] for _ in range(6)]
+
+    def __call__(self, sim, r):
+        for c, s in enumerate(r.servos):
+            if s.n_new:
+                self.pulses[c].append((s.last_rise, s.width_cycles))
+
+    def intervals_us(self, c):
+        rise = np.array([p[0] for p in self.pulses[c]], dtype=float)
+        return rise[1:] / 16.0, np.diff(rise) / 16.0     # (rise of the later pulse, interval)
+
+
 def test_watchdog_reset_mid_motion_no_jump(runs):
     """A watchdog reset 1.5 s into the motion, between two pulses: the firmware comes back with
-    the very pulses it was sending (warm resume, flag WARM_RESUME), no runt pulse, the run ends
-    (the arms stay at the last targets)."""
-    r = runs("wdt", case="both", payload=0.3, reset_at=1.5, reset_phase_us=5000, settle=0.5)
+    the very pulses it was sending (warm resume, flag WARM_RESUME), no runt pulse, no missing
+    frame (the resumed outputs are connected before the servo timers start, so the first pulse
+    follows within one frame), the run ends (the arms stay at the last targets)."""
+    log = PulseLog()
+    r = runs("wdt", case="both", payload=0.3, reset_at=1.5, reset_phase_us=5000, settle=0.5,
+             on_reply=log)
     (cycle, kind, mcusr), = r.events["resets"]
     assert kind == 1 and mcusr & 0x08
     cl = r.client
@@ -155,10 +174,20 @@ def test_watchdog_reset_mid_motion_no_jump(runs):
     before, P_after, detached, changed = pulses_around(r, t_reset)
     # no pulse cut, and every pulse after the reset has the width of the last one before it
     assert np.max(np.abs(P_after - before)) <= EDGE_US
-    gap = len(detached) * 1e-3
-    print(f"\nwatchdog reset at {t_reset:.4f} s: pulses continue at the same widths; the servos "
-          f"went {1e3 * gap:.0f} ms beyond the 30 ms attach window without a pulse")
-    assert gap < 0.030
+    assert len(detached) == 0          # never 30 ms (the servo's attach window) without a pulse
+    # pulse to pulse: every 20 ms frame, and across the reset no longer than one frame
+    # (5 ms into the frame + the boot up to servo_pwm_start)
+    worst = 0.0
+    for c in range(6):
+        at, iv = log.intervals_us(c)
+        across = np.flatnonzero(at > 1e6 * t_reset)[0]       # first pulse after the reset
+        steady = np.ones(len(iv), dtype=bool)
+        steady[across] = False
+        assert np.all(np.abs(iv[steady] - 20000.0) <= EDGE_US)
+        worst = max(worst, iv[across])
+        assert iv[across] <= 20000.0
+    print(f"\nwatchdog reset at {t_reset:.4f} s: pulses continue at the same widths; the pulse "
+          f"before the reset and the first after it {worst / 1e3:.2f} ms apart (frame 20 ms)")
 
 
 def test_reset_during_pulse_gives_one_runt(runs):
@@ -174,7 +203,11 @@ def test_reset_during_pulse_gives_one_runt(runs):
     assert cut.any() and np.all(np.abs(runt[cut] - 1000.0) < 1.0)        # cut 1000 us into them
     k = np.searchsorted(r.rec["t"], t_reset)
     last = P_after[-1]
-    assert np.max(np.abs(last - before)) <= EDGE_US                        # then the old widths
+    # then the width of the frame the reset cut (its ramp step): within one frame-to-frame step
+    # of the ramp just before the reset from the last complete pulse
+    P = r.rec["pulse_us"]
+    step = np.max(np.abs(np.diff(P[k - 200:k], axis=0)), axis=0)
+    assert np.all(np.abs(last - before) <= step + EDGE_US)
     q = r.rec["q"]
     lurch = np.max(np.abs(q[k:k + 80] - q[k]), axis=0)
     print(f"\nreset during the pulses: one runt pulse of {runt.round(1)} us; the joints move up to "

@@ -11,7 +11,8 @@ void uart_init(void);      /* uart.c: UART0 */
 int16_t uart_getc(void);   /* uart.c: next received byte, or -1 */
 uint8_t uart_rx_pending(void);
 void adc_init(void);       /* adc.c: free-running potentiometer sampling */
-void servo_pwm_init(void); /* servo_pwm.c: Timer4 / Timer5, all channels detached */
+void servo_pwm_init(void); /* servo_pwm.c: Timer4 / Timer5 set up, stopped, all detached */
+void servo_pwm_start(void); /* servo_pwm.c: the first frame starts (after app_init) */
 void servo_pwm_quiesce(void); /* servo_pwm.c: outputs off between two frames' pulses */
 uint8_t reset_cause(void); /* watchdog.c: MCUSR captured at start-up */
 void watchdog_start(void); /* watchdog.c */

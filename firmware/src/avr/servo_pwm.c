@@ -73,6 +73,24 @@ static void switch_output(uint8_t c)
     switch (c) { BOARD_SERVOS(SWITCH_OUT) default: break; }
 }
 
+/* Before the timers start (a warm resume): connect channel c's output now, so that its pulse
+   starts with the very first frame instead of two frames later. */
+#define CONNECT(c, ocr, tccr, com, timsk, ocie, tifr, ocf, ddr, bit)                           \
+    case c:                                                                                    \
+        ocr = v;                                                                               \
+        tccr |= _BV(com);                                                                      \
+        break;
+static void connect_now(uint8_t c, uint16_t v)
+{
+    switch (c) { BOARD_SERVOS(CONNECT) default: break; }
+    attached |= (uint8_t)_BV(c);
+}
+
+static uint8_t timers_running(void)
+{
+    return (TCCR4B & (_BV(CS42) | _BV(CS41) | _BV(CS40))) != 0;
+}
+
 /* Frame boundary of one timer: advance the ramps of its three channels. */
 static void frame(uint8_t first)
 {
@@ -133,10 +151,16 @@ void servo_pwm_init(void)
     ICR4 = BOARD_SERVO_ICR;
     ICR5 = BOARD_SERVO_ICR;
     BOARD_SERVOS(PIN_OUT)
-    TCNT4 = 0;
-    TCNT5 = 0;
     TIMSK4 = _BV(TOIE4);
     TIMSK5 = _BV(TOIE5);
+}
+
+/* Start both timers at TOP: the first frame (and the pulse of every output connected before,
+   see hal_servo_attach) begins one timer tick later. */
+void servo_pwm_start(void)
+{
+    TCNT4 = BOARD_SERVO_ICR;
+    TCNT5 = BOARD_SERVO_ICR;
     TCCR4B |= _BV(CS41); /* clk / 8: 0.5 us ticks, both timers in phase */
     TCCR5B |= _BV(CS51);
 }
@@ -186,6 +210,8 @@ void hal_servo_attach(uint8_t c, uint16_t ticks)
         ch[c].target = ticks;
         ch[c].speed = 0;
         want |= (uint8_t)_BV(c);
+        if (!timers_running())
+            connect_now(c, (uint16_t)(ticks - 1u)); /* high for OCR + 1 ticks */
     }
     SREG = sreg;
 }

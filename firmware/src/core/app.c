@@ -147,10 +147,34 @@ static void apply_params(void)
     link_set_sysid((uint8_t)app.pv[P_SYSID]);
 }
 
-void app_init(uint8_t reset_cause)
+/* After a watchdog / reset-pin reset: exactly the pulses of before it, attached before the
+   servo timers start, so that no frame is missed (a servo that misses pulses goes limp). */
+static void warm_resume(void)
+{
+    uint16_t ticks[SCOUT_CH];
+    uint8_t warm = (app.reset_cause & (RESET_POWER_ON | RESET_BROWN_OUT)) == 0 &&
+                   (app.reset_cause & (RESET_WATCHDOG | RESET_EXTERNAL)) != 0;
+    uint8_t mask = hal_servo_resume_record(ticks), c;
+    if (!warm || !mask)
+        return;
+    for (c = 0; c < SCOUT_CH; c++)
+        if (mask & (1u << c))
+            hal_servo_attach(c, ticks[c]);
+    app.warm = 1;
+}
+
+/* Start-up in two parts: the first (fast) re-attaches the pulses of before a warm reset, so the
+   servo timers can start before the second (parameters, link, ~8 ms) runs. */
+void app_init_early(uint8_t reset_cause)
 {
     memset(&app, 0, sizeof app);
     app.reset_cause = reset_cause;
+    app.state = ST_BOOT;
+    warm_resume();
+}
+
+void app_init_late(void)
+{
     app.param_status = params_load(app.pv);
     if (app.param_status != PS_LOADED)
         params_defaults(app.pv);
@@ -158,9 +182,14 @@ void app_init(uint8_t reset_cause)
     apply_params();
     control_reset(&app.ctl);
     upload_init(&app.up);
-    app.state = ST_BOOT;
     app.param_stream = P_COUNT;
     app.next_hb = hal_millis();
+}
+
+void app_init(uint8_t reset_cause)
+{
+    app_init_early(reset_cause);
+    app_init_late();
 }
 
 uint8_t app_state(void)
@@ -172,22 +201,14 @@ uint8_t app_state(void)
 
 static void boot_finish(uint32_t now)
 {
-    uint16_t sums[SCOUT_CH], ticks[SCOUT_CH], count;
-    uint8_t warm = (app.reset_cause & (RESET_POWER_ON | RESET_BROWN_OUT)) == 0 &&
-                   (app.reset_cause & (RESET_WATCHDOG | RESET_EXTERNAL)) != 0;
-    uint8_t mask, c;
+    uint16_t sums[SCOUT_CH], count;
 
     if (!hal_adc_read(sums, &count))
         return;
     app.adc_count = count;
     control_measure(&app.ctl, &app.cfg, sums);
-    mask = hal_servo_resume_record(ticks);
-    if (warm && mask) {
-        for (c = 0; c < SCOUT_CH; c++)
-            if (mask & (1u << c))
-                hal_servo_attach(c, ticks[c]); /* exactly the pulse before the reset */
-        app.warm = 1;
-        app.state = ST_IDLE;
+    if (app.warm) {
+        app.state = ST_IDLE; /* the pulses already continue (warm_resume) */
     } else if (app.pv[P_BOOT_HOLD] != 0.0f) {
         attach_measured();
         app.state = ST_IDLE;

@@ -13,7 +13,9 @@ enum { ST_BOOT = 0, ST_DETACHED, ST_IDLE, ST_RUNNING, ST_HOLD, ST_DONE };
 #define RESET_BROWN_OUT 0x04u
 #define RESET_WATCHDOG 0x08u
 
-void app_init(uint8_t reset_cause);
+void app_init(uint8_t reset_cause); /* = app_init_early + app_init_late */
+void app_init_early(uint8_t reset_cause); /* state, warm resume of the servo pulses */
+void app_init_late(void);                 /* parameters, link, control */
 void app_rx_byte(uint8_t c);      /* one byte from the UART */
 /* 0 while a received frame awaits its signature check (done by app_poll when the control
    schedule leaves room): the main loop then leaves further bytes in the UART buffer.
