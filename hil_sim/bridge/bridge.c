@@ -23,6 +23,7 @@
 #define MSG_TICK 0x01
 #define MSG_PEEK 0x02
 #define MSG_QUIT 0x03
+#define MSG_PACE 0x04
 #define MSG_HELLO 0x81
 #define MSG_TICK_REPLY 0x82
 #define MSG_PEEK_REPLY 0x83
@@ -48,7 +49,7 @@ static uint8_t reply[MAX_PAYLOAD + 4];
 static uint32_t log_count = 0;
 
 // statistics (stderr only: wall time must never reach the deterministic protocol stream)
-static struct { uint64_t ticks, cycles; double wall, sim, wait; } st;
+static struct { uint64_t ticks, cycles, asleep, halted; double wall, sim, wait; } st;
 
 static double now_s(void)
 {
@@ -74,7 +75,9 @@ static void bridge_logger(avr_t *avr, const int level, const char *fmt, va_list 
 }
 
 // The firmware put the core to sleep: let simulated time jump instead of waiting in wall time.
-static void bridge_sleep(avr_t *avr, avr_cycle_count_t how_long) { (void)avr; (void)how_long; }
+// simavr then advances the clock by 1 + how_long cycles: counted for --stats (the firmware's
+// awake share bounds the speed: simavr spends its time on the awake cycles)
+static void bridge_sleep(avr_t *avr, avr_cycle_count_t how_long) { (void)avr; st.asleep += 1 + how_long; }
 
 static void reset_hook(avr_t *avr)
 {
@@ -141,6 +144,7 @@ static void run_until(avr_cycle_count_t target)
 	avr_cycle_timer_register(avr, target - avr->cycle, tick_end_timer, NULL);
 	while (avr->cycle < target) {
 		if (halted(avr->state)) {
+			st.halted += target - avr->cycle;
 			avr->cycle = target;
 			break;
 		}
@@ -318,14 +322,14 @@ static int send_tick_reply(void)
 // --pace: hold each reply until wall time catches up with simulated time / pace. The clock
 // starts at the first TICK; a lag beyond 0.2 s (a slow plant) is forgiven, not caught up in
 // a burst.
+static int pace_started = 0;           // PACE clears it: the clock restarts at the next TICK
 static void pace_to_wall(void)
 {
-	static int started = 0;
 	static double t0;
 	static avr_cycle_count_t c0;
 	double now = now_s();
-	if (!started) {
-		started = 1;
+	if (!pace_started) {
+		pace_started = 1;
 		t0 = now;
 		c0 = B.avr->cycle;
 		return;
@@ -653,6 +657,15 @@ int main(int argc, char **argv)
 				pace_to_wall();
 		} else if (hdr[0] == MSG_PEEK) {
 			if (do_peek(len) < 0) { rc = 1; break; }
+		} else if (hdr[0] == MSG_PACE) {
+			double x;
+			if (len != 8 || (memcpy(&x, payload, 8), !(x >= 0.0 && x <= 1e6))) {
+				send_error("PACE payload must be one f64 in 0..1e6");
+				rc = 1;
+				break;
+			}
+			pace = x;
+			pace_started = 0;
 		} else if (hdr[0] == MSG_QUIT) {
 			put_u64(reply + 4, avr->cycle);
 			send_msg(MSG_BYE, 8);
@@ -678,6 +691,11 @@ int main(int argc, char **argv)
 			(unsigned long long)st.ticks, simsec, st.wall, st.wall > 0 ? simsec / st.wall : 0.0,
 			st.sim, st.sim > 0 ? st.cycles / st.sim / 1e6 : 0.0, st.wait,
 			st.ticks ? 1e6 * st.sim / st.ticks : 0.0, st.ticks ? 1e6 * st.wait / st.ticks : 0.0);
+		uint64_t awake = st.cycles - st.asleep - st.halted;
+		fprintf(stderr, "scout-bridge: firmware awake %.2f %% of the simulated cycles (%llu of %llu), "
+			"simulated at %.1f MHz\n", st.cycles ? 100.0 * awake / st.cycles : 0.0,
+			(unsigned long long)awake, (unsigned long long)st.cycles,
+			st.sim > 0 ? awake / st.sim / 1e6 : 0.0);
 	}
 	if (pty_link && B.uart_mode == UART_PTY) {
 		char target[sizeof B.pty_name];

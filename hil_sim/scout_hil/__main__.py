@@ -44,6 +44,9 @@ def main(argv=None) -> int:
     ap.add_argument("--eeprom", help="keep the EEPROM in this file from run to run")
     ap.add_argument("--start", choices=("mid", "line_traj"), default="mid",
                     help="start pose: mid-range of the joint limits (default) or line_traj's start")
+    ap.add_argument("--boot-s", type=float, default=1.0,
+                    help="simulated seconds run flat out before the pty is printed (default 1: the "
+                         "firmware has booted and the arms rest in its hold when a client connects)")
     ap.add_argument("--client-timeout", type=float, default=0.0,
                     help="stop when the client has been silent this many simulated seconds (0: never)")
     a = ap.parse_args(argv)
@@ -68,7 +71,7 @@ def main(argv=None) -> int:
                     servo_set=a.servo_set, uart="pty", seed=a.seed, pace=a.pace,
                     flexible=a.flexible, tick_us=a.tick_us, pty_link=a.pty_link, eeprom=a.eeprom,
                     q0="line_traj" if a.start == "line_traj" else None,
-                    client_timeout=a.client_timeout, stats=True)
+                    client_timeout=a.client_timeout, stats=True, boot_s=a.boot_s, process=False)
     except (BridgeError, OSError, ValueError) as e:
         print(f"scout_hil: {e}", file=sys.stderr)
         return 1

@@ -115,9 +115,16 @@ class SimSerial:
 
 class HilRun:
     """A started simulator: `.port` (pty path) or `.stream` (SimSerial), `.sim` (HilSim),
-    `.stop()`; a context manager."""
+    `.stop()`; a context manager.
 
-    def __init__(self, sim: HilSim, uart: str, client_timeout: float = 0.0):
+    uart="pty" runs the lockstep loop in a thread of this process, or with `process=True` in a
+    forked child process: a thread shares the interpreter lock with the caller, so a caller
+    busy in Python (a host planning a move) slows a paced simulation to ~0.5x real time and
+    its wall-clock timing then squeezes simulated time; a process is scheduled on its own. In
+    a child `.sim` is the state at the fork (not live); `.time` and `.alive` are live."""
+
+    def __init__(self, sim: HilSim, uart: str, client_timeout: float = 0.0,
+                 process: bool = False, boot_s: float = 0.0):
         self.sim = sim
         self.uart = uart
         self.port = sim.bridge.pty if uart == "pty" else None
@@ -130,29 +137,108 @@ class HilRun:
         self._stopped = False
         self.stderr = ""
         self.wall_start = time.monotonic()
-        if uart == "pty":
+        self._child = None
+        if uart == "pty" and boot_s > 0:
+            self._boot(boot_s)
+        if uart == "pty" and process:
+            self._start_child()
+        elif uart == "pty":
             self._thread = threading.Thread(target=self._loop, name="scout-hil", daemon=True)
             self._thread.start()
 
     @property
     def time(self) -> float:
         """Simulated seconds so far."""
-        return self.sim.t
+        return self._shared_t.value if self._child is not None else self.sim.t
 
     def now(self) -> float:
-        return self.sim.t
+        return self.time
 
     @property
     def alive(self) -> bool:
+        if self._child is not None:
+            return not self._stopped and self._child.is_alive()
         return not self._stopped and (self._thread is None or self._thread.is_alive())
+
+    def _boot(self, seconds: float) -> None:
+        """Run `seconds` flat out before anyone can connect: the client then meets a booted
+        firmware holding settled arms, not a start-up whose progress depends on how fast the
+        client connects (in pty mode that is wall-clock time)."""
+        b = self.sim.bridge
+        pace = b.pace
+        b.set_pace(0.0)
+        for _ in range(int(round(seconds / self.sim.dt))):
+            self.sim.step()
+        b.set_pace(pace)
+
+    # -- the loop in a child process (process=True) -------------------------------------------
+    def _start_child(self) -> None:
+        import ctypes
+        import multiprocessing as mp
+        ctx = mp.get_context("fork")
+        self._shared_t = ctx.RawValue(ctypes.c_double, self.sim.t)
+        self._shared_stop = ctx.RawValue(ctypes.c_int, 0)
+        self._conn, child_conn = ctx.Pipe(duplex=False)
+        self._child = ctx.Process(target=self._child_main, args=(child_conn,), name="scout-hil",
+                                  daemon=True)
+        self._child.start()
+        child_conn.close()
+        b = self.sim.bridge.proc
+        for f in (b.stdin, b.stdout, b.stderr):   # the child talks to the bridge: with our
+            f.close()                             # copies closed, its death gives the bridge EOF
+
+    def _child_main(self, conn) -> None:
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the host's: it stops us
+        signal.signal(signal.SIGTERM, lambda *a: setattr(self._shared_stop, "value", 1))
+        self._loop()
+        err = ""
+        try:
+            err = self.sim.close()
+        except BaseException as e:                      # noqa: BLE001 - reported to the parent
+            self.error = self.error or e
+        conn.send((repr(self.error) if self.error is not None else None, err))
+        conn.close()
+
+    def _stop_child(self) -> str:
+        self._shared_stop.value = 1
+        self._child.join(10.0)
+        if self._child.is_alive():
+            self._child.kill()
+            self._child.join()
+        err, e = "", None
+        try:
+            if self._conn.poll(0):
+                e, err = self._conn.recv()
+        except (EOFError, OSError):                # killed before it could report
+            pass
+        if e is not None and self.error is None:
+            self.error = BridgeError(f"simulation process: {e}")
+        elif self._child.exitcode and self.error is None:
+            self.error = BridgeError(f"simulation process ended with code {self._child.exitcode}")
+        self._conn.close()
+        p = self.sim.bridge.proc                 # our child: reap it (it saw QUIT or EOF)
+        try:
+            p.wait(timeout=10.0)
+        except Exception:                         # noqa: BLE001
+            p.kill()
+            p.wait()
+        return err
+
+    def _stopping(self) -> bool:
+        shared = getattr(self, "_shared_stop", None)
+        return shared.value != 0 if shared is not None else self._stop.is_set()
 
     def _loop(self) -> None:
         last_rx, last_change = 0, 0.0
+        shared = getattr(self, "_shared_t", None)
         try:
-            while not self._stop.is_set():
+            while not self._stopping():
                 if self.stop_at is not None and self.sim.t >= self.stop_at - 1e-9:
                     break
                 r = self.sim.step()
+                if shared is not None:
+                    shared.value = self.sim.t
                 if self.client_timeout > 0:
                     if r.rx_fed_total != last_rx:
                         last_rx, last_change = r.rx_fed_total, self.sim.t
@@ -163,6 +249,9 @@ class HilRun:
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the simulation thread ends (client left, error); True if it did."""
+        if self._child is not None:
+            self._child.join(timeout)
+            return not self._child.is_alive()
         if self._thread is None:
             return True
         self._thread.join(timeout)
@@ -174,6 +263,9 @@ class HilRun:
             return self.stderr
         self._stopped = True
         self._stop.set()
+        if self._child is not None:
+            self.stderr = self._stop_child()
+            return self.stderr
         if self._thread is not None:
             self._thread.join(10.0)
         self.stderr = self.sim.close()
@@ -200,7 +292,8 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
           servo_set: str = "study", uart: str = "pty", seed: int = 0, pace: float | None = None,
           flexible: bool = False, tick_us: int = 1000, pty_link=None, eeprom=None,
           stiffness_scale: float = 1.0, damping_scale: float = 1.0, q0=None,
-          record: bool = False, client_timeout: float = 0.0, bridge=None, **kw) -> HilRun:
+          record: bool = False, client_timeout: float = 0.0, bridge=None, process: bool = False,
+          boot_s: float = 1.0, **kw) -> HilRun:
     """Start the firmware ELF (default build/firmware/scout.elf) on the simulated robot.
 
     robot: description name or a scout_codegen Robot; arms: "both", "left", "right" or a list;
@@ -213,7 +306,11 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
     (robot default becomes scout3_flex); q0: start pose per arm, "line_traj" (the study's q(0)),
     or None (each arm's initial_q, else the middle of its joint limits, as on a bench where the
     arms rest until the firmware pulses them); client_timeout (pty): stop when the client has sent
-    nothing for this many simulated seconds after it first spoke (0: never).
+    nothing for this many simulated seconds after it first spoke (0: never); process (pty): run
+    the simulation in a child process instead of a thread (see HilRun), for a caller that
+    itself computes while the simulation runs paced to real time; boot_s (pty): simulated
+    seconds run flat out before start() returns (the firmware boots, the arms settle in its
+    hold), as a robot is switched on before its host connects.
     Other keywords go to HilSim (stiffness/damping scales, pot_errors, servo_overrides, ...).
     """
     from scout_codegen import load_robot
@@ -241,7 +338,8 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
     sim = HilSim(elf, robot, arms=arms, payload=payload, grasp=grasp, q0=q0, tick_us=tick_us,
                  seed=seed, numbers=servo_set, stiffness_scale=stiffness_scale,
                  damping_scale=damping_scale, flexible=flexible, record=record, **bkw, **kw)
-    return HilRun(sim, uart, client_timeout)
+    return HilRun(sim, uart, client_timeout, process=process and uart == "pty",
+                  boot_s=boot_s if uart == "pty" else 0.0)
 
 
 __all__ = ["start", "HilRun", "SimSerial", "BridgeError"]

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 # message types
-TICK, PEEK, QUIT = 0x01, 0x02, 0x03
+TICK, PEEK, QUIT, PACE = 0x01, 0x02, 0x03, 0x04
 HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR = 0x81, 0x82, 0x83, 0x84, 0x8F
 
 PROTO_VERSION = 1
@@ -136,6 +136,7 @@ class Bridge:
         cmd.append(str(elf))
         self.timeout = timeout
         self.uart_mode = uart
+        self.pace = float(pace or 0.0)
         # its own session: a terminal's Ctrl-C reaches the plant, which then stops the bridge
         # with QUIT; if the plant dies the bridge sees EOF on stdin and exits
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -289,6 +290,11 @@ class Bridge:
              reset_at: int | None = None, reset_kind: str = "pin") -> TickReply:
         self.send_tick(adc_mv, cycles, uart_in, reset_at, reset_kind)
         return self.recv_reply()
+
+    def set_pace(self, pace: float) -> None:
+        """x real time from the next TICK on (0 = flat out); the pacing clock restarts there."""
+        self.pace = float(pace)
+        self._write(_HDR.pack(PACE, 0, 8) + struct.pack("<d", self.pace))
 
     def peek(self, addr: int, n: int) -> bytes:
         """Read n bytes of the MCU's data space (registers, I/O, SRAM) between ticks."""

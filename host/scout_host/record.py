@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+TRAJ_STATES = (3, 4, 5)     # SCOUT_STATE RUNNING, HOLD, DONE: states with a trajectory time
+
 CHANNELS = ("L1", "L2", "L3", "R1", "R2", "R3")
 Q_UNIT, QD_UNIT, U_UNIT, TICK_US = 1e-4, 1e-3, 1e-3, 0.5
 
@@ -160,7 +162,11 @@ class Recorder:
         for g, v in groups.items():
             for c, x in zip(CHANNELS, v):
                 row[f"{g}_{c}"] = int(x) if g == "speed" else float(x)
-        des = self.reference(m.traj_time_ms * 1e-3) if self.reference is not None else None
+        # only while a trajectory runs (RUNNING, HOLD, DONE) does traj_time_ms mean anything: a
+        # row after STOP (traj_time 0) would be compared with the trajectory's start
+        on_traj = m.state in TRAJ_STATES
+        des = self.reference(m.traj_time_ms * 1e-3) if self.reference is not None and on_traj \
+            else None
         for a, name in enumerate(self.arm_names):
             ee = self.bases[a] + self.robot.ee_position(q[a * self.n:(a + 1) * self.n])
             for x, v in zip("xyz", ee):

@@ -2,8 +2,11 @@
 simulated Mega (hil_sim's library API, `scout_hil.api.start`), UART0 on a pseudo-terminal that
 the host opens exactly like a real serial port.
 
-The simulation runs in a background thread of this process, paced to real time (`pace`), so
-the host's wall-clock heartbeats and timeouts mean what they mean on the robot. A Ctrl-C
+The simulation runs in a child process, paced to real time (`pace`), so the host's wall-clock
+heartbeats and timeouts mean what they mean on the robot. (Not a thread: one sharing the
+host's interpreter lock ran at ~0.5x real time whenever the host computed, e.g. while planning
+the move to the start pose, and the host's wall-clock waits then gave the arms less simulated
+time to settle before the start: peaks of 28..32 mm instead of 16 mm under load.) A Ctrl-C
 reaches only the host's main thread: the run stops the robot over the link, then the simulator.
 For a run with both arms and a load, the simulated arms hold one object through the grasp
 model (a closed chain), starting at the trajectory's first pose where the object is grasped.
@@ -65,7 +68,8 @@ class Simulator:
             self.run = start(self.elf, robot=self.robot, arms="both",
                                        payload=self.payload, grasp="spring" if self.grasp else None,
                                        q0=self.q0, servo_set=self.numbers, uart="pty",
-                                       pace=self.pace, seed=self.seed, **self.plant)
+                                       pace=self.pace, seed=self.seed, process=True,
+                                       **self.plant)
         except ImportError as e:
             raise SimulatorError(f"the simulator package scout_hil is not usable: {e}") from None
         except Exception as e:          # BridgeError, OSError, ValueError from the simulator

@@ -1,4 +1,5 @@
-"""scout_hil.start(): the pty run in its thread, the stream port on simulated time, the command."""
+"""scout_hil.start(): the pty run in its thread or process, the stream port on simulated time,
+the command."""
 
 import os
 import subprocess
@@ -54,6 +55,34 @@ def test_pty_run_in_background(bridge_exe, test_fw):
     assert not run.alive and run.error is None
 
 
+def _children():
+    pid = os.getpid()
+    return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+
+
+def test_pty_run_in_a_process_after_boot(bridge_exe, test_fw):
+    """process=True: the loop in a child process (a busy caller cannot starve it of the
+    interpreter lock); boot_s: that much simulated time has passed before the port is handed
+    out. Stopping reaps the child and the bridge."""
+    before = set(_children())
+    run = scout_hil.start(test_fw, uart="pty", pace=0, bridge=bridge_exe, process=True, boot_s=0.3)
+    try:
+        assert run.time == pytest.approx(0.3) and run.alive
+        assert len(set(_children()) - before) == 2             # the loop and the bridge
+        port = serial.Serial(run.port, 115200, timeout=2.0)
+        port.reset_input_buffer()
+        port.write(b"hello")
+        assert port.read(5) == b"hello"
+        port.close()
+        t = run.time
+        time.sleep(0.2)
+        assert run.time > t                                     # shared from the child
+    finally:
+        err = run.stop()
+    assert not run.alive and run.error is None and "UART0 on" in err
+    assert set(_children()) - before == set()
+
+
 def test_pty_stops_when_client_leaves(bridge_exe, test_fw):
     with scout_hil.start(test_fw, uart="pty", pace=0, client_timeout=0.5, bridge=bridge_exe) as run:
         port = serial.Serial(run.port, 115200, timeout=2.0)
@@ -69,7 +98,8 @@ def test_pty_stops_when_client_leaves(bridge_exe, test_fw):
 def test_command_line(bridge_exe, test_fw):
     env = dict(os.environ, PYTHONPATH=str(REPO / "hil_sim") + os.pathsep + os.environ.get("PYTHONPATH", ""))
     p = subprocess.run([sys.executable, "-m", "scout_hil", str(test_fw), "--pace", "0", "--seconds",
-                        "0.5", "--arms", "left", "--payload", "0.09"], capture_output=True, text=True,
+                        "0.5", "--boot-s", "0.2", "--arms", "left", "--payload", "0.09"],
+                       capture_output=True, text=True,
                        timeout=120, env=env, cwd=REPO)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("scout_hil: UART0 on /dev/pts/")

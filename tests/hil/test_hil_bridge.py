@@ -333,6 +333,28 @@ def test_pacing_to_wall_time(bridge_exe, test_fw):
     assert 0.24 < wall < 0.6
 
 
+def test_pace_message_switches_pacing(bridge_exe, test_fw):
+    """PACE: flat out for a while (e.g. the boot before a client may connect), then paced again
+    with the pacing clock restarted (no burst to catch up with the unpaced part)."""
+    with start(bridge_exe, test_fw, pace=4.0) as b:
+        b.tick(IDLE_MV)
+        b.set_pace(0.0)
+        t0 = time.perf_counter()
+        for _ in range(100):
+            b.tick(IDLE_MV, 10 * MS)               # 1 s simulated, flat out
+        flat = time.perf_counter() - t0
+        b.set_pace(4.0)
+        t0 = time.perf_counter()
+        for _ in range(100):
+            b.tick(IDLE_MV, 10 * MS)               # 1 s simulated at 4x real time
+        paced = time.perf_counter() - t0
+    assert paced > 0.24 and flat < paced
+    with start(bridge_exe, test_fw) as b:
+        b._write(struct.pack("<BBH", 0x04, 0, 4) + b"\0\0\0\0")
+        with pytest.raises(BridgeError, match="PACE payload"):
+            b.tick(IDLE_MV)
+
+
 def test_injected_watchdog_reset(bridge_exe, test_fw):
     """A TICK can inject a watchdog time-out (reset_at bits 24..31 = 1): the core resets with
     MCUSR.WDRF, reported as kind watchdog, exactly as simavr's own watchdog reset."""

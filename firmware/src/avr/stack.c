@@ -4,7 +4,7 @@
 #include "avr/periph.h" /* stack_scan_step */
 
 #define PAINT 0xC5u
-#define SCAN_SLICE 64u
+#define SCAN_SLICE 8u /* bytes per pass (once per ms): a full scan of ~4 KB every ~0.5 s */
 
 extern uint8_t __heap_start; /* linker: end of .data + .bss + .noinit */
 
