@@ -136,17 +136,30 @@ def bridge_speed(elf: Path, seconds: float = 3.0) -> dict:
             "bridge_cpu_us_per_tick": round(cpu / seconds / 1000 * 1e6, 1)}
 
 
+def awake_stats(log: str) -> dict:
+    """The bridge's --stats line: the firmware's awake share and simavr's speed on those cycles."""
+    m = re.search(r"firmware awake ([\d.]+) % of the simulated cycles \((\d+) of (\d+)\)", log)
+    return {"firmware_awake_pct": float(m.group(1)), "awake_cycles": int(m.group(2))} if m else {}
+
+
 def timed_run(elf, **kw) -> dict:
     c0, p0 = children_cpu(), time.process_time()
-    r = ex.run_line(elf, keep=False, **kw)
+    r = ex.run_line(elf, keep=False, stats=True, **kw)
     cpu_b, cpu_p = children_cpu() - c0, time.process_time() - p0
     ticks = r.sim_s * 1000
-    return {"case": kw.get("case"), "payload": kw.get("payload"), "simulated_s": round(r.sim_s, 3),
-            "wall_s": round(r.wall_s, 3), "x_real_time": round(r.sim_s / r.wall_s, 2),
-            "python_cpu_us_per_tick": round(cpu_p / ticks * 1e6, 1),
-            "bridge_cpu_us_per_tick": round(cpu_b / ticks * 1e6, 1),
-            "x_real_time_if_bridge_alone_on_a_core": round(r.sim_s / cpu_b, 2),
-            "x_real_time_if_python_alone_on_a_core": round(r.sim_s / cpu_p, 2)}
+    out = {"case": kw.get("case"), "payload": kw.get("payload"), "params": kw.get("params"),
+           "simulated_s": round(r.sim_s, 3), "wall_s": round(r.wall_s, 3),
+           "x_real_time": round(r.sim_s / r.wall_s, 2),
+           "python_cpu_us_per_tick": round(cpu_p / ticks * 1e6, 1),
+           "bridge_cpu_us_per_tick": round(cpu_b / ticks * 1e6, 1),
+           "x_real_time_if_bridge_alone_on_a_core": round(r.sim_s / cpu_b, 2),
+           "x_real_time_if_python_alone_on_a_core": round(r.sim_s / cpu_p, 2),
+           "overruns": r.overruns, "update_cycles_max": r.cycles_max}
+    a = awake_stats(r.bridge_log)
+    out.update(a)
+    if a:   # simavr executes the awake cycles; asleep, time jumps to the next event
+        out["awake_MHz_per_bridge_cpu"] = round(a["awake_cycles"] / cpu_b / 1e6, 1)
+    return out
 
 
 def speed(elf) -> dict:
@@ -159,6 +172,12 @@ def speed(elf) -> dict:
     ex.run_line(elf, case="both", payload=0.3, settle=0.0, keep=False)   # warm-up: model, IK, dialect
     res["first_run_wall_s"] = round(time.perf_counter() - w0, 2)
     res["two_arm_run_real_firmware"] = timed_run(elf, case="both", payload=0.3, settle=1.0)
+    # the grid law at 200 Hz (CTRL_PERIOD_MS = 5, a parameter set over the link before the run)
+    elf_q, info = build_firmware("psa1g40q")
+    if info["built"]:
+        ex.run_line(elf_q, case="both", payload=0.3, settle=0.0, keep=False)   # warm-up
+        res["two_arm_run_psa1g40q_5ms"] = timed_run(elf_q, case="both", payload=0.3, settle=1.0,
+                                                    params={"CTRL_PERIOD_MS": 5})
     # the simulator's own ceiling: the same plant and lockstep with a firmware that sleeps
     from .sim import HilSim
     c0, p0, w0 = children_cpu(), time.process_time(), time.perf_counter()
@@ -317,14 +336,24 @@ def markdown(res: dict) -> str:
               f"Load average {sp['load_average_before']} -> {sp['load_average_after']} on "
               f"{sp['cpus']} CPUs (other jobs share the machine: wall figures are noisy).", "",
               "| figure | value |", "|---|---|"]
-        r = sp["two_arm_run_real_firmware"]
-        L += [f"| 3 s two-arm run (both arms, 0.3 kg, real firmware psa1; whole run = boot + upload "
-              f"+ 3 s + 1 s settle = {r['simulated_s']} s simulated) | **{r['x_real_time']} x real "
-              f"time** (wall {r['wall_s']} s) |",
-              f"| same run, CPU per 1 ms tick: bridge (simavr + firmware) / Python (plant, lockstep, "
-              f"client) | {r['bridge_cpu_us_per_tick']} us / {r['python_cpu_us_per_tick']} us |",
-              f"| same run, bound by each side alone on its own core | bridge {r['x_real_time_if_bridge_alone_on_a_core']} x, "
-              f"Python {r['x_real_time_if_python_alone_on_a_core']} x |"]
+        for key, what in (("two_arm_run_real_firmware", "real firmware psa1, law every 50 ms"),
+                          ("two_arm_run_psa1g40q_5ms", "LAW=psa1g40q, CTRL_PERIOD_MS = 5")):
+            r = sp.get(key)
+            if not r:
+                continue
+            L += [f"| 3 s two-arm run (both arms, 0.3 kg, {what}; whole run = boot + upload "
+                  f"+ 3 s + 1 s settle = {r['simulated_s']} s simulated) | **{r['x_real_time']} x real "
+                  f"time** (wall {r['wall_s']} s) |",
+                  f"| same run, CPU per 1 ms tick: bridge (simavr + firmware) / Python (plant, lockstep, "
+                  f"client) | {r['bridge_cpu_us_per_tick']} us / {r['python_cpu_us_per_tick']} us |",
+                  f"| same run, bound by each side alone on its own core | bridge {r['x_real_time_if_bridge_alone_on_a_core']} x, "
+                  f"Python {r['x_real_time_if_python_alone_on_a_core']} x |"]
+            if "firmware_awake_pct" in r:
+                L += [f"| same run, firmware awake (not in idle sleep) / awake cycles simulated per "
+                      f"second of bridge CPU | {r['firmware_awake_pct']} % / "
+                      f"{r['awake_MHz_per_bridge_cpu']} MHz |",
+                      f"| same run, control-update cycles max (status) / overruns | "
+                      f"{r['update_cycles_max']} / {r['overruns']} |"]
         t = sp["two_arm_3s_test_firmware"]
         L += [f"| first run of a process (one-time set-up: model, IK, dialect; 3.2 s simulated) | "
               f"{sp.get('first_run_wall_s')} s wall |"]
@@ -339,6 +368,18 @@ def markdown(res: dict) -> str:
         for k, v in sp["plant_step_cpu_us"].items():
             L += [f"| plant, one 1 ms RK4 step, {k} | {v} us CPU |"]
         L += [""]
+        r = sp.get("two_arm_run_real_firmware", {})
+        if "firmware_awake_pct" in r:
+            L += [f"What bounds the speed: simavr executes every cycle the firmware is awake (while it "
+                  f"sleeps, simulated time jumps to the next event). In the psa1 run the firmware is "
+                  f"awake {r['firmware_awake_pct']} % of the time (mostly the law's float code: "
+                  f"{r['update_cycles_max']} cycles per update at most), i.e. {16 * r['firmware_awake_pct'] / 100:.1f} M cycles per "
+                  f"simulated second, which simavr 1.6 executes at ~{r['awake_MHz_per_bridge_cpu']} "
+                  f"MHz of bridge CPU here: the bridge alone on a free core reaches "
+                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x, so 10 x needs a firmware awake "
+                  f"below ~{100 * r['awake_MHz_per_bridge_cpu'] / 160:.0f} % (a cheaper update, "
+                  f"issue 7). At CTRL_PERIOD_MS = 5 the MCU is saturated (awake ~95 %, updates "
+                  f"overrun) and the simulator slows accordingly.", ""]
     laws = res.get("laws")
     if laws:
         L += ["## Control-update cost per law (firmware's own report, closed loop, both arms 0.3 kg)",

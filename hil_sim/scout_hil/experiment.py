@@ -116,6 +116,7 @@ class Result:
     tel: dict = field(default_factory=dict)
     rec: dict = field(default_factory=dict)
     client: object = None                          # the HostClient (frames, statuses, ...)
+    bridge_log: str = ""                           # the bridge's stderr (its --stats with stats=True)
 
     def summary(self) -> dict:
         d = {k: getattr(self, k) for k in ("case", "payload", "ok", "done", "peak_err_meas",
@@ -213,7 +214,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
         res.events["end"] = sim.t
     finally:
         res.sim_s = sim.t
-        run.stop()
+        res.bridge_log = run.stop() or ""
         if uart != "stream":
             port.close()
         res.wall_s = time.perf_counter() - wall0

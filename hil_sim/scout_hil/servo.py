@@ -18,43 +18,34 @@ servo's datasheet figures at 4.8 V (`joint.servo.datasheet_*`). See experiment.m
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields
 
 import numpy as np
+from scout_codegen.robot import Servo
 
 NUMBERS = ("study", "datasheet")
 
 
 @dataclass(frozen=True)
-class ServoParams:
-    model: str
-    pulse_min_us: float
-    pulse_max_us: float
-    angle_at_min: float
-    angle_at_max: float
-    deadband_us: float
-    stall_torque: float        # N m
-    no_load_speed: float       # rad/s
-    stall_error_us: float      # pulse error at which the loop demands the stall torque
-    damping: float             # N m s/rad
-    rotor_inertia: float = 0.0  # kg m^2, reflected at the joint
-    pulse_error_us: float = 0.0  # plant-side calibration offset (the firmware does not know it)
+class ServoParams(Servo):
+    """The description's servo (calibration, deadband, loop: scout_codegen.robot.Servo) with
+    what the plant adds: the motor line in use, the loop scaled for a sensitivity study, a
+    calibration offset the firmware does not know, the pulse widths a servo accepts."""
+    stall_torque: float = 0.0       # N m: the motor line in use ("study" or "datasheet")
+    no_load_speed: float = 0.0      # rad/s
+    pulse_error_us: float = 0.0     # plant-side calibration offset (the firmware does not know it)
     valid_pulse_us: tuple[float, float] = (400.0, 2700.0)  # shorter/longer pulses are ignored
 
     @property
-    def rad_per_us(self) -> float:
-        return (self.angle_at_max - self.angle_at_min) / (self.pulse_max_us - self.pulse_min_us)
-
-    @property
     def stiffness(self) -> float:
-        """N m/rad of the internal loop (outside the deadband)."""
-        return self.stall_torque / (self.stall_error_us * abs(self.rad_per_us))
+        """N m/rad of the internal loop (outside the deadband), at the line in use."""
+        return Servo.stiffness(self, self.stall_torque)
 
     def pulse_to_angle(self, pulse_us: float) -> float:
-        return self.angle_at_min + (pulse_us - self.pulse_error_us - self.pulse_min_us) * self.rad_per_us
+        return Servo.pulse_to_angle(self, pulse_us - self.pulse_error_us)
 
     def angle_to_pulse(self, angle: float) -> float:
-        return self.pulse_min_us + self.pulse_error_us + (angle - self.angle_at_min) / self.rad_per_us
+        return Servo.angle_to_pulse(self, angle) + self.pulse_error_us
 
     @classmethod
     def from_joint(cls, joint, numbers: str = "study", *, stiffness_scale: float = 1.0,
@@ -71,12 +62,11 @@ class ServoParams:
             stall, w_nl = s.datasheet_stall_torque, s.datasheet_no_load_speed
         if stiffness_scale <= 0 or damping_scale < 0:
             raise ValueError("stiffness_scale must be > 0 and damping_scale >= 0")
-        p = cls(model=s.model, pulse_min_us=s.pulse_min_us, pulse_max_us=s.pulse_max_us,
-                angle_at_min=s.angle_at_min, angle_at_max=s.angle_at_max,
-                deadband_us=s.deadband_us, stall_torque=stall, no_load_speed=w_nl,
-                stall_error_us=s.stall_error_us / stiffness_scale,
-                damping=s.damping * damping_scale, rotor_inertia=s.rotor_inertia)
-        return replace(p, **overrides) if overrides else p
+        kw = {f.name: getattr(s, f.name) for f in fields(Servo)}
+        kw.update(stall_error_us=s.stall_error_us / stiffness_scale,
+                  damping=s.damping * damping_scale, stall_torque=stall, no_load_speed=w_nl)
+        kw.update(overrides)
+        return cls(**kw)
 
 
 class ServoBank:
