@@ -440,3 +440,27 @@ def test_lost_eeprom_writes_are_rewritten(fw):
     assert fw.take("SCOUT_STATUS")[-1].param_status == 0
     fw.send(fw.m.MAVLink_param_request_read_message(1, 1, b"VEL_TAU_MS", -1))
     assert fw.take("PARAM_VALUE")[0].param_value == 35
+
+
+def test_pot_block_requested_just_before_each_update(fw):
+    """The ADC idles between blocks (so the CPU sleeps): the logic requests one block within
+    HAL_ADC_BLOCK_MS (3 ms) before each control update, and none in the rest of the period."""
+    starts = fw.var("stub_adc_starts", ctypes.c_uint16)
+    ms = fw.var("stub_ms", ctypes.c_uint32)
+    requested, updates = [], []
+    for _ in range(400):
+        ms.value += 1
+        before = starts.value
+        fw.lib.app_poll()
+        if starts.value != before:
+            requested.append(ms.value)
+        if fw.lib.app_control_due():
+            updates.append(ms.value)
+            fw.lib.app_control_update()
+        fw.drain()
+    assert len(updates) >= 7 and all(b - a == 50 for a, b in zip(updates, updates[1:]))
+    for t in updates:
+        window = [r for r in requested if t - 3 <= r <= t]
+        assert window, f"no block requested before the update at {t} ms"
+    between = [r for r in requested if all(not (t - 3 <= r <= t) for t in updates)]
+    assert between == []
