@@ -17,6 +17,7 @@ its own time with `sim.stream.now()` makes the whole run repeat byte for byte.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -178,6 +179,7 @@ class HilRun:
         ctx = mp.get_context("fork")
         self._shared_t = ctx.RawValue(ctypes.c_double, self.sim.t)
         self._shared_stop = ctx.RawValue(ctypes.c_int, 0)
+        self._parent_pid = os.getpid()
         self._conn, child_conn = ctx.Pipe(duplex=False)
         self._child = ctx.Process(target=self._child_main, args=(child_conn,), name="scout-hil",
                                   daemon=True)
@@ -197,8 +199,11 @@ class HilRun:
             err = self.sim.close()
         except BaseException as e:                      # noqa: BLE001 - reported to the parent
             self.error = self.error or e
-        conn.send((repr(self.error) if self.error is not None else None, err))
-        conn.close()
+        try:
+            conn.send((repr(self.error) if self.error is not None else None, err))
+            conn.close()
+        except OSError:                                 # the parent is gone
+            pass
 
     def _stop_child(self) -> str:
         self._shared_stop.value = 1
@@ -227,7 +232,10 @@ class HilRun:
 
     def _stopping(self) -> bool:
         shared = getattr(self, "_shared_stop", None)
-        return shared.value != 0 if shared is not None else self._stop.is_set()
+        if shared is None:
+            return self._stop.is_set()
+        # in the child: also when the parent died without stopping us (killed): no orphan
+        return shared.value != 0 or os.getppid() != self._parent_pid
 
     def _loop(self) -> None:
         last_rx, last_change = 0, 0.0
