@@ -378,8 +378,14 @@ def markdown(res: dict) -> str:
                   f"MHz of bridge CPU here: the bridge alone on a free core reaches "
                   f"{r['x_real_time_if_bridge_alone_on_a_core']} x, so 10 x needs a firmware awake "
                   f"below ~{100 * r['awake_MHz_per_bridge_cpu'] / 160:.0f} % (a cheaper update, "
-                  f"issue 7). At CTRL_PERIOD_MS = 5 the MCU is saturated (awake ~95 %, updates "
-                  f"overrun) and the simulator slows accordingly.", ""]
+                  f"issue 7)."]
+            q = sp.get("two_arm_run_psa1g40q_5ms", {})
+            if "firmware_awake_pct" in q:
+                L[-1] += (f" With psa1g40q at CTRL_PERIOD_MS = 5 the firmware is awake "
+                          f"{q['firmware_awake_pct']} % (update up to {q['update_cycles_max']} "
+                          f"cycles = {q['update_cycles_max'] / 16000:.2f} ms > 5 ms: "
+                          f"{q['overruns']} overruns) and the simulator slows accordingly.")
+            L += [""]
     laws = res.get("laws")
     if laws:
         L += ["## Control-update cost per law (firmware's own report, closed loop, both arms 0.3 kg)",
