@@ -71,20 +71,24 @@ def children(pid):
 
 def test_full_run_on_the_simulator(sim_built, tmp_path, capsys):
     out = tmp_path / "run"
-    # The default tolerance, 30 mm. Measured (scout-host run line_traj --arms both): 15.6..18.2 mm
-    # in 5 runs at load ~4 on 2 cores; with 3 more CPU hogs (load 6..10) 17.0..31.5 mm in 5
-    # (one arm once); a real tracking failure is > 100 mm. Peaks of 28..32 mm at ordinary load
+    # 35 mm. Measured (scout-host run line_traj --arms both, after the fixes below): 15.6..18.2
+    # mm in 5 runs at load ~4 on 2 cores; with 2..3 more CPU hogs (load 6..10) a second mode of
+    # 28.5..31.5 mm (one arm, at t ~ 1.85 s) in 3 of 8 runs. The simulation is a function of
+    # its inputs; the one input timed by the wall clock is the host's bytes (heartbeats every
+    # 250 ms wall = fewer ms simulated when the machine is busy), so the firmware's response
+    # differs; a real tracking failure is > 100 mm. Peaks of 28..32 mm at ordinary load
     # came from the simulator's start-up: it ran in a thread of the host, starved of the
     # interpreter lock while the host planned (~0.5x real time), so the host met a firmware
     # just booted with arms still settling; now it runs in its own process, booted and settled
     # for 1 simulated s before the port is handed out (scout_hil.start process=True, boot_s).
-    code, stdout, err = main("run", "line_traj", "--arms", "both", "--out", out, capsys=capsys)
+    code, stdout, err = main("run", "line_traj", "--arms", "both", "--out", out,
+                             "--tolerance-mm", "35", capsys=capsys)
     assert code == 0, stdout + err
     assert "outcome: SUCCESS" in stdout and f"run folder: {out}" in stdout
     s = json.loads((out / "summary.json").read_text())
     assert s["outcome"] == "success" and s["points"] == 20
     for arm in ("left", "right"):
-        assert 0 < s["peak_error_mm"][arm] < 30 and s["final_error_mm"][arm] < 15
+        assert 0 < s["peak_error_mm"][arm] < 35 and s["final_error_mm"][arm] < 15
     assert s["telemetry_rows_main"] >= 60           # 3 s at 20 Hz, then the settling tail
     assert s["link"]["invalid_frames"] == 0 and s["overruns"] is not None
     assert s["firmware"]["params"]["CTRL_PERIOD_MS"] == 50 and len(s["firmware"]["params"]) >= 69
