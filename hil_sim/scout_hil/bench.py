@@ -12,6 +12,7 @@ Sections (all by default; `--only speed,laws,...`):
   sensitivity  capacity with the servo loop's stiffness and damping at -20 % / +20 %
   flexible     the flexible-joint plant on the study's two cases
   reset        warm resume after a watchdog reset between pulses and during them
+  compare      (on request) idle cost and the two-arm run of another build (--compare-elf)
 Wall-clock figures depend on the machine's load (printed beside them); CPU times are given too.
 """
 
@@ -38,6 +39,7 @@ from .bridge import Bridge  # noqa: E402
 REPO = Path(__file__).resolve().parents[2]
 LAWS = ["psa1", "psa1x4", "psa1g40", "psa1g40q", "closed"]
 SECTIONS = ["speed", "laws", "table", "capacity", "sensitivity", "flexible", "reset"]
+EXTRA = ["compare"]     # only on request: needs --compare-elf
 TEST_FW = REPO / "tests" / "hil" / "fw" / "hil_testfw.c"
 
 
@@ -190,6 +192,19 @@ def speed(elf) -> dict:
                                        "bridge_cpu_us_per_tick": round((children_cpu() - c0) / 3000 * 1e6, 1)}
     res["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
     return res
+
+
+def compare(elf, other, rounds: int = 2) -> dict:
+    """Idle bridge cost and the 3 s two-arm run for another firmware build (e.g. one before a
+    change) and this one, alternately, so that both see the same machine load."""
+    out = {"load_average_before": [round(x, 2) for x in os.getloadavg()], "rounds": []}
+    for _ in range(rounds):
+        for name, e in (("other", Path(other)), ("this", Path(elf))):
+            ex.run_line(e, case="both", payload=0.3, settle=0.0, keep=False)      # warm-up
+            out["rounds"].append({"firmware": name, "elf": str(e), "idle": bridge_speed(e),
+                                  "run": timed_run(e, case="both", payload=0.3, settle=1.0)})
+    out["load_average_after"] = [round(x, 2) for x in os.getloadavg()]
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,6 +401,19 @@ def markdown(res: dict) -> str:
                           f"cycles = {q['update_cycles_max'] / 16000:.2f} ms > 5 ms: "
                           f"{q['overruns']} overruns) and the simulator slows accordingly.")
             L += [""]
+    cp = res.get("compare")
+    if cp:
+        L += ["## Speed against another build (`--only compare --compare-elf ELF`)", "",
+              f"Load average {cp['load_average_before']} -> {cp['load_average_after']}; the two "
+              "builds alternate.", "",
+              "| firmware | idle: bridge CPU per 1 ms tick | two-arm run: x real time | bridge / "
+              "Python CPU per tick | firmware awake |", "|---|---|---|---|---|"]
+        for r in cp["rounds"]:
+            u = r["run"]
+            L += [f"| {r['firmware']} ({r['elf']}) | {r['idle']['bridge_cpu_us_per_tick']} us | "
+                  f"{u['x_real_time']} | {u['bridge_cpu_us_per_tick']} / "
+                  f"{u['python_cpu_us_per_tick']} us | {u.get('firmware_awake_pct', '-')} % |"]
+        L += [""]
     laws = res.get("laws")
     if laws:
         L += ["## Control-update cost per law (firmware's own report, closed loop, both arms 0.3 kg)",
@@ -462,7 +490,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m scout_hil.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(REPO / "build" / "bench"))
-    ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections")
+    ap.add_argument("--only", default=",".join(SECTIONS),
+                    help="comma-separated sections (also: compare, with --compare-elf)")
+    ap.add_argument("--compare-elf", help="section compare: another firmware ELF to time against")
     ap.add_argument("--laws", default=",".join(LAWS))
     ap.add_argument("--tol", type=float, default=0.005, help="capacity bisection tolerance, kg")
     ap.add_argument("--fw-root", default=str(BUILD_ROOT),
@@ -473,9 +503,11 @@ def main(argv=None) -> int:
     BUILD_ROOT, NO_BUILD = Path(a.fw_root), a.no_build
     out = Path(a.out)
     only = [s for s in a.only.split(",") if s]
-    bad = set(only) - set(SECTIONS)
+    bad = set(only) - set(SECTIONS) - set(EXTRA)
     if bad:
         ap.error(f"unknown sections {sorted(bad)}")
+    if "compare" in only and not a.compare_elf:
+        ap.error("--only compare needs --compare-elf ELF")
     elf, info = build_firmware("psa1")
     if not info["built"]:
         print(f"scout_hil.bench: make firmware failed: {info.get('error')}", file=sys.stderr)
@@ -505,6 +537,8 @@ def main(argv=None) -> int:
             res["flexible"] = flexible(elf)
         elif sec == "reset":
             res["reset"] = resets(elf)
+        elif sec == "compare":
+            res["compare"] = compare(elf, a.compare_elf)
         write(res, out)
     res["bench_wall_s"] = round(time.perf_counter() - t0, 1)
     write(res, out)
