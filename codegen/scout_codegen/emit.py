@@ -21,7 +21,7 @@ from sympy.codegen.ast import float32, real
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from . import emit_fixed, emit_table
+from . import emit_fixed, emit_table, emit_units
 from .laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
 from .outputs import c_float
 from .program import Program, op_counts
@@ -432,7 +432,14 @@ def _c_fixed(lp: LawProgram, p, head: str) -> str:
     # u = -ufb + gq + b_Coulomb: the control expressions without their -G e part
     rest = [p.doprint(u.xreplace(Gs)) for u in lp.u]
     out_lines = "\n".join(f"    u[{j}] = -ufb[{j}] + {rest[j]};" for j in range(nj))
-    return f"""/* Control law of one arm: Q15 fixed-point feedback from flash tables, float gravity.
+    trig, gq = emit_units.c_gravity(lp.table.robot)
+    groups = _coulomb_groups(lp.table.robot)
+    robot = lp.table.robot
+    fq = [groups.index((float(robot.bd[j]), float(robot.bs[j]), float(robot.eps[j]))) for j in range(nj)]
+    out_q = "\n".join(f"    u[{j}] = scout_mnm_q4(-ufb[{j}] + {gq[j]} + scout_coulomb_q{fq[j]}(xdq[{nj + j}]));"
+                       for j in range(nj))
+    return f"""/* Control law of one arm: Q15 fixed-point feedback from flash tables; the firmware's
+ * entry point scout_law_control_q runs it from integer units with integer gravity and Coulomb.
 {head}
  */
 #include "scout_law.h"
@@ -466,6 +473,21 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
     scout_law_gravity(x, gq);
 {out_lines}
 }}
+
+/* ---- the same law from the link's integer units, no float operation (emit_units.py) ---- */
+{emit_units.c_trig_helpers()}
+{emit_units.c_coulomb_q(lp.table.robot, _coulomb_groups(lp.table.robot), COULOMB_POINTS)}
+{emit_units.C_ROUND}
+{emit_fixed.c_feedback_q(lp.table)}
+
+void scout_law_control_q(const int16_t xq[SCOUT_LAW_NX], const int16_t xdq[SCOUT_LAW_NX],
+                         int16_t u[SCOUT_LAW_NJ])
+{{
+    int32_t ufb[SCOUT_LAW_NJ];
+    scout_law_feedback_q(xq, xdq, ufb);
+{trig}
+{out_q}
+}}
 """
 
 
@@ -480,6 +502,8 @@ def emit_c(lp: LawProgram, digest: str) -> tuple[str, str]:
 #ifndef SCOUT_LAW_H
 #define SCOUT_LAW_H
 
+#include <stdint.h>   /* int16_t: scout_law_control_q */
+
 #define SCOUT_LAW_NJ {nj}   /* joints per arm */
 #define SCOUT_LAW_NX {nx}   /* state per arm: q (rad) then qd (rad/s), model joint angles */
 #define SCOUT_LAW_NAME "{lp.name}"
@@ -492,6 +516,7 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
 /* u_add alone, g(q) + b_Coulomb(qd_des) (N m): the law's torque without feedback, far cheaper. */
 void scout_law_uadd(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_NX],
                     float u[SCOUT_LAW_NJ]);
+{emit_units.C_DECL}
 
 #endif
 """
@@ -541,6 +566,8 @@ void scout_law_control(const float x[SCOUT_LAW_NX], const float xdes[SCOUT_LAW_N
 }}
 
 {_c_uadd(lp, p)}
+
+{emit_units.c_float_wrapper(nj)}
 """
     return h, c
 

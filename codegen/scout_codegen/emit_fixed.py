@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .emit_table import c_node_lookup, strides as grid_strides
+from .emit_units import ACC_FRAC, QD_UNITS, Q_UNITS, scale_q8, shift_for
 from .outputs import c_float as _f
 
 AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
@@ -24,10 +25,23 @@ E_POS_RANGE = 0.5               # rad, tracking-error range of the Q15 encoding
 VEL_RANGE = 8.0                 # rad/s: velocities and velocity errors (above no-load speeds)
 
 
-def ranges(law):
+def int_scales(law):
+    """Q8 multipliers of the integer entry point (units -> Q15): (z per unit [nm - 1],
+    e per unit [nx]). Rounded down, so the effective ranges are never below the nominal ones."""
     nsel = len(law.select)
-    r = np.array([1.0] + [law.h / 2 * 1.000001] * nsel + [VEL_RANGE] * (len(law.zidx) - nsel))
-    rho = np.array([E_POS_RANGE] * law.n + [VEL_RANGE] * law.n)
+    kz = [scale_q8(32767 / (law.h / 2 * Q_UNITS))] * nsel + \
+         [scale_q8(32767 / (VEL_RANGE * QD_UNITS))] * (len(law.zidx) - nsel)
+    ke = [scale_q8(32767 / (E_POS_RANGE * Q_UNITS))] * law.n + [scale_q8(32767 / (VEL_RANGE * QD_UNITS))] * law.n
+    return kz, ke
+
+
+def ranges(law):
+    """(r [nm], rho [nx]) in rad and rad/s: the values that a Q15 code of 32767 stands for, as
+    the integer multipliers realise them (the float entry point uses the same ranges)."""
+    kz, ke = int_scales(law)
+    units = [Q_UNITS] * law.n + [QD_UNITS] * law.n
+    r = np.array([1.0] + [32767 * 256 / k / units[i] for k, i in zip(kz, law.zidx)])
+    rho = np.array([32767 * 256 / k / u for k, u in zip(ke, units)])
     return r, rho
 
 
@@ -92,23 +106,86 @@ def c_feedback(law) -> str:
     L += c_node_lookup(law, lambda k, e: f"zq[{k + 1}] = scout_q15(({e}) * scout_law_inv_r[{k + 1}]);")
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
-    L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);",
-          "    /* w[m][i] = zeta_m eps_i / 2 in Q15 (w[0][i] = eps_i / 2): >> 16 is a byte move on",
-          "     * the AVR where >> 15 is a 15-step shift loop; lambda carries the factor 2 */",
-          "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
-          "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = (int16_t)(eq[i] >> 1);",
-          "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
-          "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
-          "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 16);",
-          "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
-          "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
-          "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
-          "        int32_t acc = 0;",
-          "        const int16_t *wp = &w[0][0];",
-          "        for (int k = 0; k < SCOUT_LAW_NM * SCOUT_LAW_NX; k++)",
-          "            acc += (int32_t)wp[k] * SCOUT_TABLE_WORD(b++);",
-          "        ufb[j] = scout_law_lambda[j] * (float)acc;",
-          "    }", "}"]
+    L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);"]
+    L += _c_products()
+    L += ["    for (int j = 0; j < SCOUT_LAW_NJ; j++) ufb[j] = scout_law_lambda[j] * (float)acc[j];", "}"]
+    return "\n".join(L)
+
+
+def _c_products() -> list[str]:
+    """w[m][i] = zeta_m eps_i, then acc[j] = sum_mi w[m][i] beta_jmi (the caller scales acc)."""
+    return ["    /* w[m][i] = zeta_m eps_i / 2 in Q15 (w[0][i] = eps_i / 2): >> 16 is a byte move on",
+            "     * the AVR where >> 15 is a 15-step shift loop; lambda carries the factor 2 */",
+            "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
+            "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = (int16_t)(eq[i] >> 1);",
+            "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
+            "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
+            "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 16);",
+            "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
+            "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
+            "    int32_t acc[SCOUT_LAW_NJ];",
+            "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
+            "        int32_t a = 0;",
+            "        const int16_t *wp = &w[0][0];",
+            "        for (int k = 0; k < SCOUT_LAW_NM * SCOUT_LAW_NX; k++)",
+            "            a += (int32_t)wp[k] * SCOUT_TABLE_WORD(b++);",
+            "        acc[j] = a;",
+            "    }"]
+
+
+def out_scales(law):
+    """[(L_j, shift_j)]: ufb_j in 1/16 milli-N m = ((acc_j + 2^12) >> 13) * L_j >> shift_j."""
+    _, lam, _, _ = quantise(law)
+    out = []
+    for v in lam:
+        c = 1000.0 * float(v) * 2.0 ** -16       # milli-N m per unit of acc >> 13
+        s = shift_for(c, bits=14)
+        if s - ACC_FRAC < 0:
+            raise ValueError(f"{law.name}: feedback full scale {v:g} N m is too large for int32 sums")
+        out.append((round(c * 2.0 ** s), s - ACC_FRAC))
+    return out
+
+
+C_Q15_Q8 = """/* v * k / 256 rounded half up and saturated to +-32767 (v first clamped to int16): a Q8
+ * multiplier turns a value in link units into its Q15 code with one 16x16 multiply */
+static int16_t scout_q15_q8(int32_t v, int16_t k)
+{
+    const int16_t c = (int16_t)(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
+    const int32_t p = ((int32_t)c * k + 128) >> 8;
+    return (int16_t)(p > 32767 ? 32767 : p < -32767 ? -32767 : p);
+}"""
+
+
+def c_feedback_q(law) -> str:
+    """static void scout_law_feedback_q(xq, xdq, ufb): ufb = G(x) (x - xdes) in 1/16 milli-N m
+    from the link's integer units; node lookup and every scaling in integers."""
+    nsel = len(law.select)
+    kz, ke = int_scales(law)
+    L = [C_Q15_Q8, "",
+         "static void scout_law_feedback_q(const int16_t xq[SCOUT_LAW_NX], const int16_t xdq[SCOUT_LAW_NX],",
+         "                                 int32_t ufb[SCOUT_LAW_NJ])", "{",
+         "    int node = 0;", "    int16_t zq[SCOUT_LAW_NM];", "    int16_t eq[SCOUT_LAW_NX];",
+         "    zq[0] = 0;   /* unused: the constant term takes eps directly */"]
+    h_u = int(round(law.h * Q_UNITS))
+    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, grid_strides(law))):
+        L += ["    {   /* nearest node (clamped to the grid): step on while the offset is >= h / 2 */",
+              f"        int32_t z = (int32_t)xq[{i}] - ({int(round(lo * Q_UNITS))}L);",
+              "        uint8_t i = 0;",
+              f"        while (i < {size - 1} && 2 * z >= {h_u}L) {{",
+              f"            z -= {h_u};",
+              "            i++;",
+              "        }",
+              f"        node += i * {st};",
+              f"        zq[{k + 1}] = scout_q15_q8(z, {kz[k]});",
+              "    }"]
+    for k, i in enumerate(law.zidx[nsel:]):
+        L.append(f"    zq[{nsel + 1 + k}] = scout_q15_q8(xq[{i}], {kz[nsel + k]});")
+    for i in range(law.nx):
+        L.append(f"    eq[{i}] = scout_q15_q8((int32_t)xq[{i}] - xdq[{i}], {ke[i]});")
+    L += _c_products()
+    for j, (lj, sh) in enumerate(out_scales(law)):
+        L.append(f"    ufb[{j}] = (((acc[{j}] + 4096L) >> 13) * {lj}L) >> {sh};")
+    L.append("}")
     return "\n".join(L)
 
 

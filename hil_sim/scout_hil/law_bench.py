@@ -24,7 +24,8 @@ from scout_codegen.accuracy import test_states
 from scout_codegen.emit import build_program, description_digest, emit_c, law_op_counts
 from scout_codegen.laws import make_law
 from scout_codegen.model import load_robot
-from scout_codegen.outputs import c_float, write_atomic
+from scout_codegen.emit_units import QD_UNITS, Q_UNITS, U_UNITS
+from scout_codegen.outputs import write_atomic
 from scout_codegen.sdc import u_add
 
 from .bridge import Bridge
@@ -35,12 +36,20 @@ DEFAULT_LAWS = ["psa1", "psa2", "psa1x4", "psa1g40", "psa1g40q", "closed"]
 F_CPU = 16_000_000
 
 
+def to_units(X) -> np.ndarray:
+    """States in the link's integer units (1e-4 rad, 1e-3 rad/s), as the firmware holds them."""
+    X = np.asarray(X, float)
+    n = X.shape[1] // 2
+    scale = np.array([Q_UNITS] * n + [QD_UNITS] * n, float)
+    return np.clip(np.rint(X * scale), -32767, 32767).astype(int)
+
+
 def _states_header(X, XD) -> str:
     def rows(A):
-        return ",\n".join("  {" + ", ".join(c_float(v) for v in r) + "}" for r in A)
-    return (f"#include <avr/pgmspace.h>\n#define BENCH_N {len(X)}\n"
-            f"static const float bench_x[BENCH_N][{X.shape[1]}] PROGMEM = {{\n{rows(X)}\n}};\n"
-            f"static const float bench_xdes[BENCH_N][{X.shape[1]}] PROGMEM = {{\n{rows(XD)}\n}};\n")
+        return ",\n".join("  {" + ", ".join(str(int(v)) for v in r) + "}" for r in to_units(A))
+    return (f"#include <avr/pgmspace.h>\n#include <stdint.h>\n#define BENCH_N {len(X)}\n"
+            f"static const int16_t bench_x[BENCH_N][{X.shape[1]}] PROGMEM = {{\n{rows(X)}\n}};\n"
+            f"static const int16_t bench_xdes[BENCH_N][{X.shape[1]}] PROGMEM = {{\n{rows(XD)}\n}};\n")
 
 
 def _symbol(elf: Path, name: str) -> int:
@@ -91,8 +100,8 @@ def measure(robot, law_name: str, X, XD, workdir: Path) -> dict:
                 break
         if not done:
             raise RuntimeError(f"{law_name}: bench firmware did not finish")
-        raw = br.peek(_symbol(elf, "bench_u"), len(X) * robot.n * 4)
-    U = np.frombuffer(raw, dtype="<f4").reshape(len(X), robot.n).astype(float)
+        raw = br.peek(_symbol(elf, "bench_u"), len(X) * robot.n * 2)
+    U = np.frombuffer(raw, dtype="<i2").reshape(len(X), robot.n).astype(float) / U_UNITS
     exact = make_law(robot, "exact")
     err = []
     for x, xd, u in zip(X, XD, U):

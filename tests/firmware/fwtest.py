@@ -55,21 +55,27 @@ class Traj(ctypes.Structure):
 
 
 class TrajSample(ctypes.Structure):
-    _fields_ = [("q", ctypes.c_float * NCH), ("qd", ctypes.c_float * NCH),
-                ("ff", ctypes.c_float * NCH)]
+    """[1e-4 rad], [1e-3 rad/s], [1e-3 N m]"""
+    _fields_ = [("q", ctypes.c_int16 * NCH), ("qd", ctypes.c_int16 * NCH),
+                ("ff", ctypes.c_int16 * NCH)]
 
 
 class ServoCal(ctypes.Structure):
-    _fields_ = [("pmin", ctypes.c_uint16), ("pmax", ctypes.c_uint16),
-                ("ang_min", ctypes.c_float), ("ticks_per_rad", ctypes.c_float)]
+    _fields_ = [("pmin", ctypes.c_uint16), ("pmax", ctypes.c_uint16), ("amin", ctypes.c_int32),
+                ("k", ctypes.c_int32), ("dmax", ctypes.c_uint16)]
 
 
 class PotCal(ctypes.Structure):
-    _fields_ = [("k1", ctypes.c_float), ("k0", ctypes.c_float)]
+    _fields_ = [("k1", ctypes.c_int32), ("k0", ctypes.c_int32), ("shift", ctypes.c_uint8)]
 
 
 class JointEst(ctypes.Structure):
-    _fields_ = [("q", ctypes.c_float), ("qd", ctypes.c_float), ("primed", ctypes.c_uint8)]
+    _fields_ = [("q", ctypes.c_int16), ("qd", ctypes.c_int16), ("qd16", ctypes.c_int32),
+                ("primed", ctypes.c_uint8)]
+
+
+class EstCfg(ctypes.Structure):
+    _fields_ = [("vk", ctypes.c_int16), ("alpha", ctypes.c_uint16)]
 
 
 def load_core(path):
@@ -80,18 +86,19 @@ def load_core(path):
                                             ctypes.c_uint16, ctypes.c_float, ctypes.c_float]),
         "servo_angle_to_ticks": (ctypes.c_uint16, [ctypes.POINTER(ServoCal), ctypes.c_float]),
         "servo_ticks_to_angle": (ctypes.c_float, [ctypes.POINTER(ServoCal), ctypes.c_uint16]),
+        "servo_units_to_ticks": (ctypes.c_uint16, [ctypes.POINTER(ServoCal), ctypes.c_int16]),
         "scout_map": (ctypes.c_int32, [ctypes.c_int32] * 5),
         "torque_to_mnm": (ctypes.c_int16, [ctypes.c_float]),
         "speed_from_torque": (ctypes.c_uint8, [ctypes.c_int16, ctypes.c_int16]),
         "pot_cal_init": (ctypes.c_uint8, [ctypes.POINTER(PotCal), ctypes.c_float, ctypes.c_float]),
-        "pot_angle": (ctypes.c_float, [ctypes.POINTER(PotCal), ctypes.c_uint16]),
+        "pot_units": (ctypes.c_int16, [ctypes.POINTER(PotCal), ctypes.c_uint16]),
         "est_alpha": (ctypes.c_float, [ctypes.c_float, ctypes.c_float]),
-        "est_update": (None, [ctypes.POINTER(JointEst), ctypes.c_float, ctypes.c_float,
-                              ctypes.c_float]),
+        "est_config": (None, [ctypes.POINTER(EstCfg), ctypes.c_uint16, ctypes.c_float]),
+        "est_update": (None, [ctypes.POINTER(JointEst), ctypes.c_int16, ctypes.POINTER(EstCfg)]),
         "traj_sample": (None, [ctypes.POINTER(Traj), ctypes.c_uint32,
                                ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(TrajSample)]),
         "traj_handoff": (None, [ctypes.POINTER(Traj), ctypes.c_int32, ctypes.c_uint8,
-                                ctypes.c_float * NCH]),
+                                ctypes.c_int16 * NCH]),
         "traj_crc": (ctypes.c_uint16, [ctypes.POINTER(Traj)]),
         "crc16_buf": (ctypes.c_uint16, [ctypes.c_uint16, ctypes.c_char_p, ctypes.c_uint16]),
         "app_init": (None, [ctypes.c_uint8]),

@@ -5,7 +5,7 @@ import random
 
 import pytest
 
-from fwtest import NCH, JointEst, PotCal, ServoCal, Traj, TrajSample
+from fwtest import NCH, EstCfg, JointEst, PotCal, ServoCal, Traj, TrajSample
 
 
 def c_div(a, b):
@@ -69,9 +69,28 @@ def test_angle_to_pulse_known_answers(core):
     assert core.servo_angle_to_ticks(j1, 0.6 * math.pi / 3600) == 3001
     j3 = make_cal(core, 570, 2430, 0.0, math.pi)
     assert core.servo_angle_to_ticks(j3, 2.3529) == round(1140 + 2.3529 * 3720 / math.pi)
-    assert core.servo_ticks_to_angle(j3, 3000) == pytest.approx(math.pi / 2, abs=1e-6)
+    # angles are held in 1e-4 rad: the inverse is exact to that resolution
+    assert core.servo_ticks_to_angle(j3, 3000) == pytest.approx(math.pi / 2, abs=5e-5)
     rev = make_cal(core, 600, 2400, math.pi / 2, -math.pi / 2)  # reversed servo
     assert core.servo_angle_to_ticks(rev, math.pi / 4) == 2100
+
+
+@pytest.mark.parametrize("pmin, pmax, amin, amax", [(600, 2400, -math.pi / 2, math.pi / 2),
+                                                    (570, 2430, 0.0, math.pi),
+                                                    (600, 2400, math.pi / 2, -math.pi / 2),
+                                                    (1000, 2000, -0.01, 0.01)])
+def test_units_to_ticks_is_the_rounded_linear_map(core, pmin, pmax, amin, amax):
+    """Every angle in 1e-4 rad: the pulse of the exact linear calibration, rounded to the
+    nearest tick, clamped to the pulse limits; the Q18 slope adds at most 0.5 dmax 2^-18 tick."""
+    cal = make_cal(core, pmin, pmax, amin, amax)
+    lo, hi = 2 * pmin, 2 * pmax
+    a0 = round(amin * 1e4)
+    per_unit = (hi - lo) / ((amax - amin) * 1e4)
+    for q in range(-32767, 32768, 7):
+        exact = lo + (q - a0) * per_unit
+        got = core.servo_units_to_ticks(cal, q)
+        want = min(max(exact, lo), hi)
+        assert abs(got - want) <= 0.5 + 0.5 * cal.dmax / 2 ** 18 + 1e-9, (q, got, want)
 
 
 def test_bad_calibration_rejected(core):
@@ -103,6 +122,15 @@ def test_speed_map_never_zero(core):
     assert all(core.speed_from_torque(u, 550) >= 1 for u in range(-600, 601))
 
 
+@pytest.mark.parametrize("limit", [1, 7, 254, 255, 550, 960, 4095, 32767])
+def test_speed_map_division_free_is_exact(core, limit):
+    """The shift-subtract quotient equals Arduino's map() for every torque."""
+    step = max(1, limit // 3000)
+    for u in list(range(-limit - 2, limit + 3, step)) + [limit - 1, -(limit - 1), 32767, -32767]:
+        want = max(1, min(255, arduino_map(min(abs(u), limit), 0, limit, 1, 255)))
+        assert core.speed_from_torque(u, limit) == want, (u, limit)
+
+
 @pytest.mark.parametrize("u, mnm", [(0.0, 0), (0.0005, 1), (-0.0005, -1), (0.00049, 0),
                                     (0.1234, 123), (-0.1236, -124), (40.0, 32767),
                                     (-40.0, -32767), (float("nan"), 0), (float("inf"), 32767)])
@@ -115,29 +143,35 @@ def test_torque_to_mnm(core, u, mnm):
 def test_pot_calibration(core):
     cal = PotCal()
     assert core.pot_cal_init(ctypes.byref(cal), 1.2732395, 2.5) == 1
-    # 2.5 V -> 0 rad; 4 samples of 511.5 counts would be 2.5 V exactly
-    assert core.pot_angle(cal, 2046) == pytest.approx(0.0, abs=1e-6)
-    assert core.pot_angle(cal, 4 * 1023) == pytest.approx(2.5 / 1.2732395, rel=1e-6)
-    assert core.pot_angle(cal, 0) == pytest.approx(-2.5 / 1.2732395, rel=1e-6)
+    # angle = (volts - offset) / gain in 1e-4 rad; 4 samples of 511.5 counts would be 2.5 V
+    for s in (0, 1, 2046, 3000, 4 * 1023):
+        want = ((s * 5.0 / (1023 * 4)) - 2.5) / 1.2732395 * 1e4
+        assert abs(core.pot_units(cal, s) - want) <= 0.6
     assert core.pot_cal_init(ctypes.byref(cal), 0.001, 2.5) == 0
+    assert core.pot_cal_init(ctypes.byref(cal), 0.011, 0.0) == 1   # steep: saturates, no overflow
+    assert core.pot_units(cal, 4092) == 32767
 
 
-def test_velocity_filtered_difference(core):
-    dt, tau = 0.05, 0.02
+@pytest.mark.parametrize("period_ms", [5, 50])
+def test_velocity_filtered_difference(core, period_ms):
+    dt, tau = period_ms * 1e-3, 0.02
     alpha = core.est_alpha(dt, tau)
     assert alpha == pytest.approx(dt / (tau + dt))
     assert core.est_alpha(dt, 0.0) == 1.0
+    cfg = EstCfg()
+    core.est_config(ctypes.byref(cfg), period_ms, tau)
     e = JointEst()
-    core.est_update(ctypes.byref(e), 1.0, 1 / dt, alpha)
-    assert (e.q, e.qd, e.primed) == (pytest.approx(1.0), 0.0, 1)
+    core.est_update(ctypes.byref(e), 10000, ctypes.byref(cfg))
+    assert (e.q, e.qd, e.primed) == (10000, 0, 1)
     qd, q = 0.0, 1.0
-    for k in range(1, 40):  # ramp at 0.5 rad/s: the estimate follows the first-order recursion
+    for k in range(1, 1200 // period_ms):  # ramp at 0.5 rad/s (to 1.6 rad): the estimate follows the first-order recursion
         qn = 1.0 + 0.5 * k * dt
-        core.est_update(ctypes.byref(e), qn, 1 / dt, alpha)
-        qd += alpha * ((qn - q) / dt - qd)
+        core.est_update(ctypes.byref(e), round(qn * 1e4), ctypes.byref(cfg))
+        qd += alpha * ((round(qn * 1e4) - round(q * 1e4)) * 1e-4 / dt - qd)
         q = qn
-        assert e.qd == pytest.approx(qd, rel=1e-5)
-    assert e.qd == pytest.approx(0.5, rel=1e-4)
+        assert e.q == round(qn * 1e4)
+        assert abs(e.qd - qd * 1e3) <= 1.0 + 2e-3 * abs(qd * 1e3)     # [1e-3 rad/s]
+    assert e.qd == pytest.approx(500, abs=2)
 
 
 # ---- trajectory interpolation and hand-off ----
@@ -167,33 +201,53 @@ def sample(core, t_ms, seg=0):
 def test_interpolation_known_answers(core):
     s, seg = sample(core, 200)  # halfway through segment 0
     assert seg == 0
-    assert s.q[0] == pytest.approx(0.1)
-    assert s.q[2] == pytest.approx(-0.1)
-    assert s.qd[0] == pytest.approx(0.2 / 0.2)   # 0.2 rad in 0.2 s
-    assert s.qd[1] == 0.0
-    assert s.ff[1] == pytest.approx(0.2)          # 20 counts * 0.01 N m
-    assert s.ff[5] == pytest.approx(0.0)
+    assert s.q[0] == 1000                 # 0.1 rad
+    assert s.q[2] == -1000
+    assert s.qd[0] == 1000                # 0.2 rad in 0.2 s = 1 rad/s
+    assert s.qd[1] == 0
+    assert s.ff[1] == 200                 # 20 counts * 0.01 N m = 0.2 N m
+    assert s.ff[5] == 0
     s, seg = sample(core, 350)
-    assert seg == 1 and s.q[5] == pytest.approx(0.005) and s.qd[1] == pytest.approx(-1.0)
+    assert seg == 1 and s.q[5] == 50 and s.qd[1] == -1000
+
+
+def test_interpolation_against_the_linear_formula(core):
+    """Every millisecond of every segment: q within 1e-4 rad + |dq| 2^-15 (the Q15 fraction of
+    the segment), qd within 0.1 % + 1e-3 rad/s (of a step clamped to +-3.2767 rad)."""
+    pts = [(0, [0, 31000, -31000, 5, -5, 12345], [0] * 6),
+           (7, [3, -31000, 31000, 6, -6, -12345], [0] * 6),
+           (1507, [-20000, 0, 17, 7, 1234, 0], [0] * 6),
+           (60000, [20000, 1, -17, 8, -1234, 1], [0] * 6)]
+    t = make_traj(pts)
+    for k in range(len(pts) - 1):
+        (ta, qa, _), (tb, qb, _) = pts[k], pts[k + 1]
+        for tm in list(range(ta, min(tb, ta + 400))) + list(range(ta, tb, max(1, (tb - ta) // 300))):
+            s, c = TrajSample(), ctypes.c_uint8(0)
+            core.traj_sample(ctypes.byref(t), tm, ctypes.byref(c), ctypes.byref(s))
+            for ch in range(NCH):
+                q = qa[ch] + (qb[ch] - qa[ch]) * (tm - ta) / (tb - ta)
+                qd = max(-32767, min(32767, max(-32767, min(32767, qb[ch] - qa[ch])) * 100 / (tb - ta)))
+                assert abs(s.q[ch] - q) <= 1.0 + abs(qb[ch] - qa[ch]) / 32768, (tm, ch)
+                assert abs(s.qd[ch] - qd) <= 1.0 + 1e-3 * abs(qd), (tm, ch, s.qd[ch], qd)
 
 
 def test_interpolation_ends_and_cursor(core):
     s, seg = sample(core, 0)       # before the first waypoint: waypoint 0 at rest
-    assert seg == 0 and s.q[2] == pytest.approx(-0.2) and s.qd[0] == 0.0
+    assert seg == 0 and s.q[2] == -2000 and s.qd[0] == 0
     s, seg = sample(core, 10000)   # after the last: last waypoint at rest
-    assert seg == 2 and s.q[0] == pytest.approx(0.2) and s.qd[5] == 0.0
+    assert seg == 2 and s.q[0] == 2000 and s.qd[5] == 0
     s, seg = sample(core, 150, seg=2)  # a stale cursor ahead of t is reset
-    assert seg == 0 and s.q[0] == pytest.approx(0.05)
+    assert seg == 0 and s.q[0] == 500
 
 
 @pytest.mark.parametrize("mode, t, expect", [
-    (0, 50, 0.0), (0, 100, 0.2), (0, 299, 0.2), (0, 300, 0.2), (0, 500, 0.2),
-    (1, 50, 0.0), (1, 100, 0.0), (1, 299, 0.0), (1, 300, 0.2),
-    (2, 200, 0.1), (2, -50, 0.0)])
+    (0, 50, 0), (0, 100, 2000), (0, 299, 2000), (0, 300, 2000), (0, 500, 2000),
+    (1, 50, 0), (1, 100, 0), (1, 299, 0), (1, 300, 2000),
+    (2, 200, 1000), (2, -50, 0)])
 def test_handoff_modes(core, mode, t, expect):
-    q = (ctypes.c_float * NCH)()
+    q = (ctypes.c_int16 * NCH)()
     core.traj_handoff(ctypes.byref(TRAJ), t, mode, q)
-    assert q[0] == pytest.approx(expect)
+    assert q[0] == expect
 
 
 def test_crc16_is_mavlink_x25(core, mav):

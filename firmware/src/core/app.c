@@ -78,12 +78,12 @@ static uint8_t running(void)
 /* Every joint within START_TOL_RAD of waypoint 0 (0 = no check): START cannot lunge. */
 static uint8_t near_start(const traj_t *t)
 {
-    float tol = app.pv[P_START_TOL], d;
+    float tol = app.pv[P_START_TOL] * Q_UNITS_PER_RAD; /* [1e-4 rad] */
     uint8_t c;
     if (tol <= 0.0f)
         return 1;
     for (c = 0; c < SCOUT_CH; c++) {
-        d = app.ctl.est[c].q - (float)t->wp[0].q[c] * (1.0f / Q_UNITS_PER_RAD);
+        float d = (float)((int32_t)app.ctl.est[c].q - t->wp[0].q[c]);
         if (d > tol || d < -tol)
             return 0;
     }
@@ -483,17 +483,6 @@ void app_rx_byte(uint8_t c)
 
 /* ---- the control update ---- */
 
-static int16_t sat16(float x)
-{
-    if (!(x == x))
-        return 0;
-    if (x >= 32767.0f)
-        return 32767;
-    if (x <= -32767.0f)
-        return -32767;
-    return (int16_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
-}
-
 static void send_telemetry(void)
 {
     link_telemetry_t t;
@@ -509,9 +498,9 @@ static void send_telemetry(void)
     t.state = app.state;
     t.wp_index = app.ctl.seg;
     for (c = 0; c < SCOUT_CH; c++) {
-        t.q[c] = sat16(app.ctl.est[c].q * Q_UNITS_PER_RAD);
-        t.qd[c] = sat16(app.ctl.est[c].qd * QD_UNITS_PER_RAD_S);
-        t.q_des[c] = sat16(app.ctl.q_des[c] * Q_UNITS_PER_RAD);
+        t.q[c] = app.ctl.est[c].q;
+        t.qd[c] = app.ctl.est[c].qd;
+        t.q_des[c] = app.ctl.q_des[c];
         t.u[c] = app.ctl.u_mnm[c];
         t.pulse[c] = hal_servo_pulse(c);
         t.pulse_target[c] = hal_servo_target(c);

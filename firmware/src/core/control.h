@@ -1,4 +1,5 @@
-/* One control update: measure -> interpolate -> law per arm + feed-forward -> servo commands. */
+/* One control update: measure -> interpolate -> law per arm + feed-forward -> servo commands,
+   in the link's integer units (1e-4 rad, 1e-3 rad/s, 1e-3 N m). */
 #ifndef SCOUT_CORE_CONTROL_H
 #define SCOUT_CORE_CONTROL_H
 
@@ -17,9 +18,8 @@ typedef struct {
     pot_cal_t pot[SCOUT_CH];
     float inv_k[SCOUT_CH];                /* 1 / K_SERVO [rad / N m] */
     int16_t ulim_mnm[SCOUT_CH];           /* U_LIMIT [1e-3 N m] */
-    traj_limits_t lim;                    /* soft limits [1e-4 rad] for waypoint checks */
-    float qlo[SCOUT_CH], qhi[SCOUT_CH];   /* the same limits [rad] for the clamps */
-    float inv_dt, alpha;                  /* estimator */
+    traj_limits_t lim;                    /* soft limits [1e-4 rad]: waypoint checks, clamps */
+    est_cfg_t est;                        /* estimator constants for the period */
     uint16_t period_ms;
     int16_t lead_ms;
     uint8_t act_mode, handoff;
@@ -35,7 +35,7 @@ typedef struct {
     joint_est_t est[SCOUT_CH];
     uint8_t seg;                  /* trajectory cursor */
     /* results of the last run, for telemetry */
-    float q_des[SCOUT_CH];
+    int16_t q_des[SCOUT_CH];      /* [1e-4 rad] */
     int16_t u_mnm[SCOUT_CH];
     uint16_t target[SCOUT_CH];
     uint8_t speed[SCOUT_CH];

@@ -1,30 +1,42 @@
-/* Joint state from the potentiometers: calibrated angle and filtered-difference velocity. */
+/* Joint state from the potentiometers: calibrated angle and filtered-difference velocity, in the
+   link's integer units (angles 1e-4 rad, velocities 1e-3 rad/s): no float in the control path. */
 #ifndef SCOUT_CORE_ESTIMATOR_H
 #define SCOUT_CORE_ESTIMATOR_H
 
 #include <stdint.h> /* fixed-width integers */
 
-/* angle = sum * k1 + k0 for an ADC sum of ADC_OVERSAMPLE samples, from the calibration
-   volts = offset + gain * angle (gain != 0). */
+/* angle [1e-4 rad] = ((sum * k1 + 2^(shift-1)) >> shift) + k0 for an ADC sum of ADC_OVERSAMPLE
+   samples, from the calibration volts = offset + gain * angle (gain != 0). */
 typedef struct {
-    float k1, k0;
+    int32_t k1, k0;
+    uint8_t shift;
 } pot_cal_t;
 
 typedef struct {
-    float q;      /* angle [rad] */
-    float qd;     /* velocity [rad/s] */
+    int16_t q;      /* angle [1e-4 rad] */
+    int16_t qd;     /* velocity [1e-3 rad/s], rounded from qd16 */
+    int32_t qd16;   /* velocity [1/16 of 1e-3 rad/s]: the filter's state */
     uint8_t primed; /* 0 until the first sample */
 } joint_est_t;
 
+/* The filter's constants for one control period (est_config). */
+typedef struct {
+    int16_t vk;      /* difference of one 1e-4 rad per period -> 1/16 of 1e-3 rad/s */
+    uint16_t alpha;  /* dt / (tau + dt) in Q12 */
+} est_cfg_t;
+
 /* Returns 0 if |gain| < 0.01 V/rad. */
 uint8_t pot_cal_init(pot_cal_t *cal, float gain_v_per_rad, float offset_v);
-float pot_angle(const pot_cal_t *cal, uint16_t adc_sum);
+/* Angle [1e-4 rad] of an ADC sum, saturated to +-32767. */
+int16_t pot_units(const pot_cal_t *cal, uint16_t adc_sum);
 
 /* alpha = dt / (tau + dt) of the first-order low-pass on the difference quotient. */
 float est_alpha(float dt_s, float tau_s);
-/* New angle sample q after dt (inv_dt = 1/dt): qd += alpha * ((q - q_prev) * inv_dt - qd).
+/* Constants for period_ms (>= 1) and time constant tau_s. */
+void est_config(est_cfg_t *cfg, uint16_t period_ms, float tau_s);
+/* New angle sample q [1e-4 rad] one period after the last: qd += alpha * ((q - q_prev) / dt - qd).
    The first sample sets q and qd = 0. */
-void est_update(joint_est_t *e, float q, float inv_dt, float alpha);
+void est_update(joint_est_t *e, int16_t q, const est_cfg_t *cfg);
 void est_reset(joint_est_t *e);
 
 #endif

@@ -1,17 +1,25 @@
 /* Servo pulse arithmetic: VarSpeedServo-style ramp and angle <-> pulse calibration. */
 #include "servo.h" /* servo_cal_t */
-#include "scout.h" /* SERVO_TICKS_PER_US */
+#include "scout.h" /* SERVO_TICKS_PER_US, Q_UNITS_PER_RAD */
+
+static int32_t round_to_i32(float x)
+{
+    return (int32_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
+}
 
 uint8_t servo_cal_init(servo_cal_t *cal, uint16_t pmin_us, uint16_t pmax_us, float ang_min,
                        float ang_max)
 {
-    float span = ang_max - ang_min;
+    float span = ang_max - ang_min, per_unit, d;
     if (pmin_us >= pmax_us || !(span > 1e-3f || span < -1e-3f))
         return 0;
     cal->pmin = (uint16_t)(pmin_us * SERVO_TICKS_PER_US);
     cal->pmax = (uint16_t)(pmax_us * SERVO_TICKS_PER_US);
-    cal->ang_min = ang_min;
-    cal->ticks_per_rad = (float)(cal->pmax - cal->pmin) / span;
+    cal->amin = round_to_i32(ang_min * Q_UNITS_PER_RAD);
+    per_unit = (float)(cal->pmax - cal->pmin) / (span * Q_UNITS_PER_RAD); /* ticks per 1e-4 rad */
+    cal->k = round_to_i32(per_unit * 262144.0f);
+    d = (float)(cal->pmax - cal->pmin) * 262144.0f / (float)(cal->k < 0 ? -cal->k : cal->k);
+    cal->dmax = d >= 65535.0f ? 65535u : (uint16_t)d + 1u;
     return 1;
 }
 
@@ -24,17 +32,36 @@ uint16_t servo_ramp_step(uint16_t cur, uint16_t target, uint8_t speed)
     return (uint16_t)(cur - target <= speed ? target : cur - speed);
 }
 
+uint16_t servo_units_to_ticks(const servo_cal_t *cal, int16_t q)
+{
+    int32_t d = (int32_t)q - cal->amin, k = cal->k, t;
+    if (k < 0) {
+        d = -d;
+        k = -k;
+    }
+    if (d <= 0)
+        return cal->pmin;
+    if (d >= (int32_t)cal->dmax)
+        return cal->pmax;
+    /* d < dmax keeps d * k below (pmax - pmin + 1) * 2^18 <= 4401 * 2^18: no overflow */
+    t = (int32_t)cal->pmin + ((d * k + 0x20000L) >> 18);
+    return (uint16_t)(t > (int32_t)cal->pmax ? cal->pmax : t);
+}
+
 uint16_t servo_angle_to_ticks(const servo_cal_t *cal, float angle)
 {
-    float t = (float)cal->pmin + (angle - cal->ang_min) * cal->ticks_per_rad;
-    if (!(t > (float)cal->pmin)) /* also catches NaN */
+    float u = angle * Q_UNITS_PER_RAD;
+    if (!(u == u))
         return cal->pmin;
-    if (t >= (float)cal->pmax)
-        return cal->pmax;
-    return (uint16_t)(t + 0.5f);
+    if (u > 32767.0f)
+        u = 32767.0f;
+    else if (u < -32767.0f)
+        u = -32767.0f;
+    return servo_units_to_ticks(cal, (int16_t)round_to_i32(u));
 }
 
 float servo_ticks_to_angle(const servo_cal_t *cal, uint16_t ticks)
 {
-    return cal->ang_min + (float)((int32_t)ticks - (int32_t)cal->pmin) / cal->ticks_per_rad;
+    float d = (float)((int32_t)ticks - (int32_t)cal->pmin) * 262144.0f / (float)cal->k;
+    return ((float)cal->amin + d) * (1.0f / Q_UNITS_PER_RAD);
 }

@@ -52,22 +52,60 @@ uint16_t traj_end_ms(const traj_t *t)
     return t->count ? t->wp[t->count - 1].t_ms : 0;
 }
 
+/* ff count * ff_scale [N m] -> 1e-3 N m, saturated (float: only for waypoints that carry one). */
+static int16_t ff_mnm(float counts, float ff_scale)
+{
+    float m = counts * ff_scale * U_UNITS_PER_NM;
+    if (!(m == m))
+        return 0;
+    if (m >= 32767.0f)
+        return 32767;
+    if (m <= -32767.0f)
+        return -32767;
+    return (int16_t)(m >= 0.0f ? m + 0.5f : m - 0.5f);
+}
+
 /* Hold waypoint w at rest. */
 static void sample_at(const traj_t *t, const waypoint_t *w, traj_sample_t *out)
 {
     uint8_t c;
     for (c = 0; c < SCOUT_CH; c++) {
-        out->q[c] = (float)w->q[c] * (1.0f / Q_UNITS_PER_RAD);
-        out->qd[c] = 0.0f;
-        out->ff[c] = (float)w->ff[c] * t->ff_scale;
+        out->q[c] = w->q[c];
+        out->qd[c] = 0;
+        out->ff[c] = w->ff[c] && t->ff_scale > 0.0f ? ff_mnm((float)w->ff[c], t->ff_scale) : 0;
     }
+}
+
+/* n / d for n < 2^16 * d (a 16-bit quotient): 16 shift-subtract steps, a third of the 32-bit
+   libgcc division on the AVR. */
+static uint16_t udiv_q16(uint32_t n, uint16_t d)
+{
+    uint32_t r = n >> 16; /* < d */
+    uint16_t lo = (uint16_t)n, q = 0;
+    uint8_t i;
+    for (i = 0; i < 16; i++) {
+        r = (r << 1) | (lo >> 15);
+        lo = (uint16_t)(lo << 1);
+        q = (uint16_t)(q << 1);
+        if (r >= d) {
+            r -= d;
+            q |= 1u;
+        }
+    }
+    return q;
+}
+
+static int16_t clamp16(int32_t v)
+{
+    return (int16_t)(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
 }
 
 void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *out)
 {
-    uint8_t k = *seg, c;
+    uint8_t k = *seg, c, vsh;
     const waypoint_t *a, *b;
-    float inv_dt, s, vel;
+    uint16_t dt, s15, vk;
+    int32_t half;
 
     if (t->count == 0)
         return;
@@ -88,20 +126,30 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
     *seg = k;
     a = &t->wp[k];
     b = &t->wp[k + 1];
-    inv_dt = 1.0f / (float)(b->t_ms - a->t_ms);
-    s = (float)(t_ms - a->t_ms) * inv_dt;
-    vel = inv_dt * (1000.0f / Q_UNITS_PER_RAD); /* counts per ms -> rad/s */
+    dt = (uint16_t)(b->t_ms - a->t_ms); /* > 0: times increase (traj_check_item) */
+    /* s = (t - t_a) / dt in Q15 (|dq| * s stays inside int32 for any two int16 angles);
+       velocity factor 100 / dt (1e-4 rad per ms -> 1e-3 rad/s) in Q(vsh), vsh as large as keeps
+       it below 2^16 (so |dq| * vk stays inside int32 too) */
+    s15 = udiv_q16((uint32_t)(t_ms - a->t_ms) << 15, dt);
+    vsh = 25;
+    while (vsh > 0 && (100UL << vsh) >= ((uint32_t)dt << 16))
+        vsh--;
+    vk = udiv_q16(100UL << vsh, dt);
+    half = vsh ? 1L << (vsh - 1) : 0;
     for (c = 0; c < SCOUT_CH; c++) {
-        float dq = (float)(b->q[c] - a->q[c]);
-        out->q[c] = ((float)a->q[c] + s * dq) * (1.0f / Q_UNITS_PER_RAD);
-        out->qd[c] = dq * vel;
-        out->ff[c] = t->ff_scale > 0.0f
-                         ? ((float)a->ff[c] + s * (float)(b->ff[c] - a->ff[c])) * t->ff_scale
-                         : 0.0f;
+        int32_t dq = (int32_t)b->q[c] - a->q[c];
+        out->q[c] = clamp16(a->q[c] + ((dq * (int32_t)s15 + 16384) >> 15));
+        int32_t p = (int32_t)clamp16(dq) * (int32_t)vk + half;
+        out->qd[c] = clamp16(vsh >= 16 ? (p >> 16) >> (vsh - 16) : p >> vsh); /* >> 16: byte moves */
+        out->ff[c] = (a->ff[c] || b->ff[c]) && t->ff_scale > 0.0f
+                         ? ff_mnm((float)a->ff[c] + (float)s15 * (1.0f / 32768.0f) *
+                                                        (float)(b->ff[c] - a->ff[c]),
+                                  t->ff_scale)
+                         : 0;
     }
 }
 
-void traj_handoff(const traj_t *t, int32_t t_ms, uint8_t mode, float q[SCOUT_CH])
+void traj_handoff(const traj_t *t, int32_t t_ms, uint8_t mode, int16_t q[SCOUT_CH])
 {
     uint8_t k = 0, c;
     const waypoint_t *w;
@@ -126,5 +174,5 @@ void traj_handoff(const traj_t *t, int32_t t_ms, uint8_t mode, float q[SCOUT_CH]
         w = &t->wp[k];
     }
     for (c = 0; c < SCOUT_CH; c++)
-        q[c] = (float)w->q[c] * (1.0f / Q_UNITS_PER_RAD);
+        q[c] = w->q[c];
 }

@@ -41,14 +41,18 @@ uint16_t traj_crc(const traj_t *t);
 
 /* Desired state at trajectory time t [ms]. seg is a cursor (index of the segment's first
    waypoint), kept between calls for O(1) steps; pass 0 to start. Before the first waypoint the
-   desired state is waypoint 0 at rest, after the last it is the last at rest. */
+   desired state is waypoint 0 at rest, after the last it is the last at rest. Linear
+   interpolation in integers: q to within 1e-4 rad + |dq| / 2^15, qd = dq / dt to within 0.1 %
+   (dq clamped to +-32767, a step of 3.3 rad). */
 typedef struct {
-    float q[SCOUT_CH], qd[SCOUT_CH], ff[SCOUT_CH];
+    int16_t q[SCOUT_CH];  /* [1e-4 rad] */
+    int16_t qd[SCOUT_CH]; /* [1e-3 rad/s] */
+    int16_t ff[SCOUT_CH]; /* [1e-3 N m], saturated */
 } traj_sample_t;
 void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *out);
 
-/* Servo target angles [rad] at time t_ms (already shifted by the hand-off lead) for a mode. */
-void traj_handoff(const traj_t *t, int32_t t_ms, uint8_t mode, float q[SCOUT_CH]);
+/* Servo target angles [1e-4 rad] at time t_ms (already shifted by the hand-off lead) for a mode. */
+void traj_handoff(const traj_t *t, int32_t t_ms, uint8_t mode, int16_t q[SCOUT_CH]);
 
 /* Time of the last waypoint [ms]. */
 uint16_t traj_end_ms(const traj_t *t);
