@@ -58,21 +58,36 @@ def quantise(law):
     return beta, lam, r, rho
 
 
+def used_terms(law) -> list[tuple[int, int, int]]:
+    """(j, m, i) of every coefficient that is non-zero at some node, in table order. Most are
+    zero at every node (dA, dB live in the lower blocks and depend on few entries): 28 of 108
+    for scout3, so the MCU multiplies only those."""
+    beta = quantise(law)[0]
+    nz = np.any(beta != 0, axis=0)
+    return [tuple(int(v) for v in t) for t in zip(*np.nonzero(nz))]
+
+
+def _chunk(law) -> int:
+    """Nodes per table object (avr-gcc objects stay below 32 KiB)."""
+    return max(1, AVR_OBJECT_MAX // (len(used_terms(law)) * 2))
 
 
 def c_preamble(law) -> str:
     beta, lam, r, rho = quantise(law)
+    terms = used_terms(law)
     nodes = beta.shape[0]
-    per = int(np.prod(beta.shape[1:]))
-    chunk = max(1, AVR_OBJECT_MAX // (per * 2))
+    per = len(terms)
+    packed = np.array([[b[t] for t in terms] for b in beta], dtype=np.int16)
+    chunk = _chunk(law)
     arrays, index = [], []
     for c0 in range(0, nodes, chunk):
-        part = beta[c0:c0 + chunk].reshape(-1, per)
+        part = packed[c0:c0 + chunk]
         body = ",\n".join("  {" + ", ".join(str(int(v)) for v in row) + "}" for row in part)
         arrays.append(f"static const int16_t scout_law_b{c0 // chunk}[{len(part)}][{per}] PROGMEM = {{\n{body}\n}};")
         index.append(f"&scout_law_b{c0 // chunk}[0][0]")
-    return f"""/* Q15 bilinear-form tables of the feedback, {nodes} nodes x {per} coefficients [j][m][i],
- * {beta.nbytes} bytes, in chunks of {chunk} nodes (avr-gcc objects stay below 32 KiB). */
+    return f"""/* Q15 bilinear-form tables of the feedback, {nodes} nodes x the {per} coefficients (of
+ * {beta[0].size} [j][m][i]) that are non-zero somewhere, {packed.nbytes} bytes, in chunks of {chunk}
+ * nodes (avr-gcc objects stay below 32 KiB). */
 {chr(10).join(arrays)}
 static const int16_t *const scout_law_chunks[{len(index)}] = {{{", ".join(index)}}};
 #define SCOUT_LAW_CHUNK {chunk}
@@ -107,30 +122,29 @@ def c_feedback(law) -> str:
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
     L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);"]
-    L += _c_products()
+    L += _c_products(law)
     L += ["    for (int j = 0; j < SCOUT_LAW_NJ; j++) ufb[j] = scout_law_lambda[j] * (float)acc[j];", "}"]
     return "\n".join(L)
 
 
-def _c_products() -> list[str]:
-    """w[m][i] = zeta_m eps_i, then acc[j] = sum_mi w[m][i] beta_jmi (the caller scales acc)."""
-    return ["    /* w[m][i] = zeta_m eps_i / 2 in Q15 (w[0][i] = eps_i / 2): >> 16 is a byte move on",
-            "     * the AVR where >> 15 is a 15-step shift loop; lambda carries the factor 2 */",
-            "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
-            "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = (int16_t)(eq[i] >> 1);",
-            "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
-            "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
-            "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 16);",
-            "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
-            "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
-            "    int32_t acc[SCOUT_LAW_NJ];",
-            "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
-            "        int32_t a = 0;",
-            "        const int16_t *wp = &w[0][0];",
-            "        for (int k = 0; k < SCOUT_LAW_NM * SCOUT_LAW_NX; k++)",
-            "            a += (int32_t)wp[k] * SCOUT_TABLE_WORD(b++);",
-            "        acc[j] = a;",
-            "    }"]
+def _c_products(law) -> list[str]:
+    """acc[j] = sum over the used (j, m, i) of w_mi beta_jmi, straight-line: w_0i = eps_i / 2,
+    w_mi = zeta_m eps_i / 2 in Q15 (>> 16 is a byte move on the AVR where >> 15 is a 15-step
+    shift loop; lambda carries the factor 2), each product formed once."""
+    terms = used_terms(law)
+    if len(quantise(law)[0]) <= _chunk(law):    # one chunk: no division by the chunk size
+        L = ["    const int16_t *b = scout_law_chunks[0] + node * SCOUT_LAW_NODE_WORDS;"]
+    else:
+        L = ["    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
+             "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;"]
+    pairs = sorted({(m, i) for _, m, i in terms})
+    for m, i in pairs:
+        e = f"(int16_t)(eq[{i}] >> 1)" if m == 0 else f"(int16_t)(((int32_t)zq[{m}] * eq[{i}]) >> 16)"
+        L.append(f"    const int16_t w{m}_{i} = {e};")
+    L.append("    int32_t acc[SCOUT_LAW_NJ] = {0};")
+    for k, (j, m, i) in enumerate(terms):
+        L.append(f"    acc[{j}] += (int32_t)w{m}_{i} * SCOUT_TABLE_WORD(b + {k});")
+    return L
 
 
 def out_scales(law):
@@ -182,7 +196,7 @@ def c_feedback_q(law) -> str:
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15_q8(xq[{i}], {kz[nsel + k]});")
     for i in range(law.nx):
         L.append(f"    eq[{i}] = scout_q15_q8((int32_t)xq[{i}] - xdq[{i}], {ke[i]});")
-    L += _c_products()
+    L += _c_products(law)
     for j, (lj, sh) in enumerate(out_scales(law)):
         L.append(f"    ufb[{j}] = (((acc[{j}] + 4096L) >> 13) * {lj}L) >> {sh};")
     L.append("}")

@@ -66,11 +66,11 @@ class ServoCal(ctypes.Structure):
 
 
 class PotCal(ctypes.Structure):
-    _fields_ = [("k1", ctypes.c_int32), ("k0", ctypes.c_int32), ("shift", ctypes.c_uint8)]
+    _fields_ = [("k0", ctypes.c_int32), ("ki", ctypes.c_int16), ("kf", ctypes.c_uint16)]
 
 
 class JointEst(ctypes.Structure):
-    _fields_ = [("q", ctypes.c_int16), ("qd", ctypes.c_int16), ("qd16", ctypes.c_int32),
+    _fields_ = [("q", ctypes.c_int16), ("qd", ctypes.c_int16), ("qd4", ctypes.c_int32),
                 ("primed", ctypes.c_uint8)]
 
 

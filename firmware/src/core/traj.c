@@ -106,6 +106,7 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
     const waypoint_t *a, *b;
     uint16_t dt, s15, vk;
     int32_t half;
+    uint32_t n;
 
     if (t->count == 0)
         return;
@@ -132,13 +133,18 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
        it below 2^16 (so |dq| * vk stays inside int32 too) */
     s15 = udiv_q16((uint32_t)(t_ms - a->t_ms) << 15, dt);
     vsh = 25;
-    while (vsh > 0 && (100UL << vsh) >= ((uint32_t)dt << 16))
+    n = 100UL << 25;
+    while (vsh > 0 && n >= ((uint32_t)dt << 16)) {
+        n >>= 1;
         vsh--;
-    vk = udiv_q16(100UL << vsh, dt);
+    }
+    vk = udiv_q16(n, dt);
     half = vsh ? 1L << (vsh - 1) : 0;
     for (c = 0; c < SCOUT_CH; c++) {
         int32_t dq = (int32_t)b->q[c] - a->q[c];
-        out->q[c] = clamp16(a->q[c] + ((dq * (int32_t)s15 + 16384) >> 15));
+        /* a 16 x 16 multiply when the step fits int16 (always, within the joint limits) */
+        int32_t ds = dq == (int16_t)dq ? (int32_t)(int16_t)dq * (int32_t)s15 : dq * (int32_t)s15;
+        out->q[c] = clamp16(a->q[c] + ((ds + 16384) >> 15));
         int32_t p = (int32_t)clamp16(dq) * (int32_t)vk + half;
         out->qd[c] = clamp16(vsh >= 16 ? (p >> 16) >> (vsh - 16) : p >> vsh); /* >> 16: byte moves */
         out->ff[c] = (a->ff[c] || b->ff[c]) && t->ff_scale > 0.0f
