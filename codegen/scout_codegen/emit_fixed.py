@@ -108,6 +108,8 @@ static int16_t scout_q15(float v)
     b.f = v + 12582912.0F;
     return (int16_t)(uint16_t)(b.u & 0xFFFFUL);
 }}
+
+{C_MAC}
 """
 
 
@@ -123,14 +125,14 @@ def c_feedback(law) -> str:
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
     L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);"]
     L += _c_products(law)
-    L += ["    for (int j = 0; j < SCOUT_LAW_NJ; j++) ufb[j] = scout_law_lambda[j] * (float)acc[j];", "}"]
+    L += [f"    ufb[{j}] = scout_law_lambda[{j}] * (float)acc{j};" for j in range(law.n)] + ["}"]
     return "\n".join(L)
 
 
 def _c_products(law) -> list[str]:
-    """acc[j] = sum over the used (j, m, i) of w_mi beta_jmi, straight-line: w_0i = eps_i / 2,
-    w_mi = zeta_m eps_i / 2 in Q15 (>> 16 is a byte move on the AVR where >> 15 is a 15-step
-    shift loop; lambda carries the factor 2), each product formed once."""
+    """acc{j} = sum over the used (j, m, i) of w_mi beta_jmi, straight-line: w_0i = eps_i / 2,
+    w_mi = zeta_m eps_i / 2 in Q15 (the high word of the product; lambda carries the factor 2),
+    each product formed once, the table read in order."""
     terms = used_terms(law)
     if len(quantise(law)[0]) <= _chunk(law):    # one chunk: no division by the chunk size
         L = ["    const int16_t *b = scout_law_chunks[0] + node * SCOUT_LAW_NODE_WORDS;"]
@@ -139,35 +141,84 @@ def _c_products(law) -> list[str]:
              "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;"]
     pairs = sorted({(m, i) for _, m, i in terms})
     for m, i in pairs:
-        e = f"(int16_t)(eq[{i}] >> 1)" if m == 0 else f"(int16_t)(((int32_t)zq[{m}] * eq[{i}]) >> 16)"
+        e = f"(int16_t)(eq[{i}] >> 1)" if m == 0 else f"scout_mulhi(zq[{m}], eq[{i}])"
         L.append(f"    const int16_t w{m}_{i} = {e};")
-    L.append("    int32_t acc[SCOUT_LAW_NJ] = {0};")
-    for k, (j, m, i) in enumerate(terms):
-        L.append(f"    acc[{j}] += (int32_t)w{m}_{i} * SCOUT_TABLE_WORD(b + {k});")
+    L.append("    " + "; ".join(f"int32_t acc{j} = 0" for j in range(law.n)) + ";")
+    for j, m, i in terms:
+        L.append(f"    acc{j} = scout_mac(acc{j}, w{m}_{i}, scout_table_next(&b));")
     return L
 
 
-def out_scales(law):
-    """[(L_j, shift_j)]: ufb_j in 1/16 milli-N m = ((acc_j + 2^12) >> 13) * L_j >> shift_j."""
-    _, lam, _, _ = quantise(law)
-    out = []
-    for v in lam:
-        c = 1000.0 * float(v) * 2.0 ** -16       # milli-N m per unit of acc >> 13
-        s = shift_for(c, bits=14)
-        if s - ACC_FRAC < 0:
-            raise ValueError(f"{law.name}: feedback full scale {v:g} N m is too large for int32 sums")
-        out.append((round(c * 2.0 ** s), s - ACC_FRAC))
-    return out
+C_MAC = r"""/* 16 x 16 -> 32 signed products on the AVR's hardware multiplier, inline (the libgcc call,
+ * its register moves and a memory accumulator cost three times as much); portable C elsewhere.
+ * a * b = aH bH 2^16 + (aH bL + aL bH) 2^8 + aL bL, aH, bH signed: MULS/MULSU/MUL, and after
+ * each mixed product C holds its sign bit, which SBC extends into the top byte. */
+#ifdef __AVR__
+static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b)
+{
+    uint8_t z;
+    __asm__("clr %[z]\n\t"
+            "muls %B[a], %B[b]\n\t" "add %C[s], r0\n\t" "adc %D[s], r1\n\t"
+            "mul %A[a], %A[b]\n\t" "add %A[s], r0\n\t" "adc %B[s], r1\n\t"
+            "adc %C[s], %[z]\n\t" "adc %D[s], %[z]\n\t"
+            "mulsu %B[a], %A[b]\n\t" "sbc %D[s], %[z]\n\t"
+            "add %B[s], r0\n\t" "adc %C[s], r1\n\t" "adc %D[s], %[z]\n\t"
+            "mulsu %B[b], %A[a]\n\t" "sbc %D[s], %[z]\n\t"
+            "add %B[s], r0\n\t" "adc %C[s], r1\n\t" "adc %D[s], %[z]\n\t"
+            "clr r1"
+            : [s] "+r"(acc), [z] "=&r"(z)
+            : [a] "a"(a), [b] "a"(b)
+            : "r0");
+    return acc;
+}
+/* (a * b) >> 16, exact (arithmetic shift) */
+static inline int16_t scout_mulhi(int16_t a, int16_t b)
+{
+    return (int16_t)(scout_mac(0, a, b) >> 16);
+}
+/* the next table word, the pointer advanced (LPM Z+; tables lie in the first 64 KiB) */
+static inline int16_t scout_table_next(const int16_t **p)
+{
+    int16_t v;
+    __asm__("lpm %A[v], Z+\n\t" "lpm %B[v], Z+" : [v] "=r"(v), "+z"(*p));
+    return v;
+}
+#else
+static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b) { return acc + (int32_t)a * b; }
+static inline int16_t scout_mulhi(int16_t a, int16_t b) { return (int16_t)(((int32_t)a * b) >> 16); }
+static inline int16_t scout_table_next(const int16_t **p) { return *(*p)++; }
+#endif"""
 
 
 C_Q15_Q8 = """/* v * k / 256 rounded half up and saturated to +-32767 (v first clamped to int16): a Q8
  * multiplier turns a value in link units into its Q15 code with one 16x16 multiply */
-static int16_t scout_q15_q8(int32_t v, int16_t k)
+static inline int16_t scout_q15_q8(int32_t v, int16_t k)
 {
     const int16_t c = (int16_t)(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
-    const int32_t p = ((int32_t)c * k + 128) >> 8;
+    const int32_t p = scout_mac(128, c, k) >> 8;
     return (int16_t)(p > 32767 ? 32767 : p < -32767 ? -32767 : p);
 }"""
+
+
+def out_scales(law):
+    """[(K_j, S_j)]: ufb_j in 1/16 milli-N m = (acc_j * K_j) >> S_j, K_j < 2^15, S_j >= 16."""
+    _, lam, _, _ = quantise(law)
+    out = []
+    for v in lam:
+        c = float(v) * 2.0 ** -29 * 1000.0 * 2 ** ACC_FRAC     # Q4 milli-N m per unit of acc
+        s = shift_for(c)
+        if s < 16:
+            raise ValueError(f"{law.name}: feedback full scale {v:g} N m is too large for int32 sums")
+        out.append((round(c * 2.0 ** s), s))
+    return out
+
+
+def c_out_scale(acc: str, k: int, s: int) -> str:
+    """(acc * k) >> s for |acc| < 2^30, 0 < k < 2^15, s >= 16, without a 32 x 32 product:
+    acc = hi 2^16 + lo, lo unsigned; (hi k 2^16 + lo k) >> s."""
+    lo = f"(int32_t)(((uint32_t)(uint16_t){acc} * {k}u) >> 16)"
+    e = f"scout_mac({lo} + {1 << (s - 17) if s > 16 else 0}L, (int16_t)({acc} >> 16), {k})"
+    return f"{e} >> {s - 16}" if s > 16 else e
 
 
 def c_feedback_q(law) -> str:
@@ -197,8 +248,8 @@ def c_feedback_q(law) -> str:
     for i in range(law.nx):
         L.append(f"    eq[{i}] = scout_q15_q8((int32_t)xq[{i}] - xdq[{i}], {ke[i]});")
     L += _c_products(law)
-    for j, (lj, sh) in enumerate(out_scales(law)):
-        L.append(f"    ufb[{j}] = (((acc[{j}] + 4096L) >> 13) * {lj}L) >> {sh};")
+    for j, (k, sh) in enumerate(out_scales(law)):
+        L.append(f"    ufb[{j}] = {c_out_scale(f'acc{j}', k, sh)};")
     L.append("}")
     return "\n".join(L)
 

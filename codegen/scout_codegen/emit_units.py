@@ -115,14 +115,16 @@ def c_gravity(robot, x: str = "xq") -> tuple[str, list[str]]:
             for kind, lin, const, p in fs:
                 name = f"c{keys.index(_trig_key(kind, lin, const))}"
                 for _ in range(p):
-                    val = name if val is None else f"(int16_t)(((int32_t){val} * {name}) >> 15)"
+                    val = name if val is None else f"(int16_t)(scout_mac(0, {val}, {name}) >> 15)"
             c_mnm = coeff * U_UNITS
             s = shift_for(c_mnm)
             sh = 15 + s - ACC_FRAC
-            if sh < 0:
+            if sh < 16:
                 raise ValueError(f"gravity coefficient {coeff} N m is too large for the Q4 sum")
             k = round(c_mnm * 2.0 ** s)
-            parts.append(f"(((int32_t){val} * {k}) >> {sh})")
+            # (v k) >> sh as the product's high word >> (sh - 16): floor of floor is the floor
+            hi = f"scout_mulhi({val}, {k})"
+            parts.append(f"((int32_t){hi} >> {sh - 16})" if sh > 16 else f"(int32_t){hi}")
         exprs.append(" + ".join(parts) if parts else "0")
     return "\n".join(L), exprs
 
@@ -138,7 +140,8 @@ static int16_t scout_cos_q15(uint16_t ph)
     const uint8_t i = (uint8_t)(ph >> 8), f = (uint8_t)ph;
     const int16_t a = SCOUT_TABLE_WORD(&scout_cos_tab[i]);
     const int16_t b = SCOUT_TABLE_WORD(&scout_cos_tab[i + 1]);
-    return (int16_t)(a + (int16_t)(((int32_t)(b - a) * f) >> 8));
+    /* (b - a) f / 256 exactly, as the high word of 2 (b - a) * 128 f (|b - a| <= 805) */
+    return (int16_t)(a + scout_mulhi((int16_t)(2 * (b - a)), (int16_t)(f << 7)));
 }}
 
 /* phase (2^-16 turn) of an angle in 1e-4 rad, |a| below a few turns */
@@ -146,7 +149,8 @@ static uint16_t scout_phase(int32_t a)
 {{
     while (a > {TURN_UNITS // 2}) a -= {TURN_UNITS};
     while (a < -{TURN_UNITS // 2}) a += {TURN_UNITS};
-    return (uint16_t)(int16_t)((a * {PHASE_K} + {2 ** (PHASE_SHIFT - 1)}) >> {PHASE_SHIFT});
+    /* |a| <= 31416 fits int16: one 16 x 16 product; << 2 >> 16 is >> 14 without a shift loop */
+    return (uint16_t)(((uint32_t)scout_mac({2 ** (PHASE_SHIFT - 1)}, (int16_t)a, {PHASE_K}) << {16 - PHASE_SHIFT}) >> 16);
 }}"""
 
 
@@ -158,22 +162,23 @@ def c_coulomb_q(robot, groups, points: int) -> str:
     for k, (bd, bs, eps) in enumerate(groups):
         vals = [round((bd + (bs - bd) * np.exp(-i / 4.0)) * U_UNITS * 2 ** ACC_FRAC) for i in range(points)]
         per_unit = 4.0 / (eps * QD_UNITS)              # table steps per velocity unit
-        sa = shift_for(per_unit * 256) if per_unit * 256 < 2 ** 15 else 0
-        sa = min(sa, 16)
+        sa = min(shift_for(per_unit * 256), 16)
         ka = round(per_unit * 256 * 2 ** sa)
+        if sa < 0 or not 0 < ka < 2 ** 15:
+            raise ValueError(f"Coulomb velocity scale eps={eps:g} rad/s does not fit the Q8 index")
         L.append(f"""/* sgn(v) [{bd:g} + ({bs - bd:g}) exp(-|v|/{eps:g})] in 1/16 milli-N m, v in 1e-3 rad/s */
 static const int16_t scout_coulomb_qtab{k}[{points}] PROGMEM = {{{", ".join(map(str, vals))}}};
 static int32_t scout_coulomb_q{k}(int16_t v)
 {{
     if (v == 0) return 0;
-    const int32_t a = ((int32_t)(v > 0 ? v : -v) * {ka}) >> {sa};   /* table position, Q8 */
+    const int32_t a = scout_mac(0, (int16_t)(v > 0 ? v : -v), {ka}) >> {sa};   /* table position, Q8 */
     int32_t m;
     if (a >= {(points - 1) * 256}L) {{
         m = SCOUT_TABLE_WORD(&scout_coulomb_qtab{k}[{points - 1}]);
     }} else {{
         const uint8_t i = (uint8_t)(a >> 8), f = (uint8_t)a;
         const int16_t m0 = SCOUT_TABLE_WORD(&scout_coulomb_qtab{k}[i]);
-        m = m0 + (((int32_t)(SCOUT_TABLE_WORD(&scout_coulomb_qtab{k}[i + 1]) - m0) * f) >> 8);
+        m = m0 + (scout_mac(0, (int16_t)(SCOUT_TABLE_WORD(&scout_coulomb_qtab{k}[i + 1]) - m0), f) >> 8);
     }}
     return v > 0 ? m : -m;
 }}""")
