@@ -1,19 +1,25 @@
 """Cycles and accuracy of each generated control law, measured on the simulated ATmega2560.
 
-For each law: emit it (scout_codegen), build firmware/bench/law_bench.c around it with avr-gcc
--Os, run it on simavr through the bridge, time every call of scout_law_control by marker PA1
-(cycle-stamped edges), read the MCU's own outputs back from RAM, and compare them with the
-exact SDRE (a Riccati solve at the same state) on the accuracy set of `scout-codegen accuracy`:
-the trajectory's states with joint errors U(+-0.1) rad and velocity errors U(+-0.5) rad/s.
-Error metric: |u_fb - u_fb,exact| / |u_fb,exact|, u_fb = u - u_add (the feedback part; u_add =
-g(q) + Coulomb at qd_des is the same model in every law). Writes build/bench/law_cycles.md/.json.
+Per law, one run:
+  1. law call: emit it (scout_codegen), build firmware/bench/law_bench.c around it with avr-gcc
+     -Os, run it on simavr through the bridge, time every call of scout_law_control_q (the
+     firmware's entry point, integer units) by marker PA1, read the MCU's own outputs back from
+     RAM, and compare them with the exact SDRE (a Riccati solve at the same state) on the
+     accuracy set of `scout-codegen accuracy`: the trajectory's states with joint errors
+     U(+-0.1) rad and velocity errors U(+-0.5) rad/s. Error metric: |u_fb - u_fb,exact| /
+     |u_fb,exact|, u_fb = u - u_add (the feedback part; u_add = g(q) + Coulomb at qd_des).
+  2. whole update: the real firmware built with LAW=that law, in the closed loop at
+     CTRL_PERIOD_MS = --period-ms (default 5 ms = 200 Hz) over a full line_traj run
+     (update_rate.py): marker PA0 per update, the firmware's overrun counter, tracking error.
+Writes build/bench/law_cycles.md and .json.
 
-Run: python -m scout_hil.law_bench [--laws psa1,psa1g40q,...]
+Run: python -m scout_hil.law_bench [--laws psa1,psa1g40q,...] [--period-ms 5]
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import tempfile
 from pathlib import Path
@@ -117,36 +123,108 @@ def measure(robot, law_name: str, X, XD, workdir: Path) -> dict:
             "float_ops": int(sum(ops.values())), "meta": {k: v for k, v in lp.meta.items() if k != "expansion"}}
 
 
+def expansion_text(lp) -> str:
+    """Where the law's approximation is taken, for the table's notes."""
+    m = lp.meta
+    if "expansion" in m:
+        return ("one point, line_traj's middle (t = 1.5 s): x0 = ["
+                + ", ".join(f"{v:.4g}" for v in m["expansion"]) + "]")
+    if lp.points:
+        return (f"{len(lp.points)} points, the nearest in q[{', '.join(map(str, lp.select))}]: "
+                + "; ".join("(" + ", ".join(f"{v:.3f}" for v in p) + ")" for p in lp.points)
+                + " rad, at rest (centres of equal time slices of line_traj)")
+    if lp.table is not None:
+        t = lp.table
+        return (f"grid of {' x '.join(map(str, t.shape))} nodes over q[{', '.join(map(str, t.select))}], "
+                f"spacing {t.h:g} rad from the joint limits, the nearest node; velocities expanded "
+                "about 0" + ("; Q15 fixed point" if t.fixed_point else ""))
+    return "none (closed form, exact for this model's SDC choice)"
+
+
+def closed_loop(name: str, period_ms: int) -> dict:
+    """Firmware built with LAW=name (bench.build_firmware), run at period_ms (update_rate)."""
+    from .bench import build_firmware
+    from .update_rate import run
+    elf, info = build_firmware(name)
+    if not info["built"]:
+        return {"error": info.get("error", "build failed")}
+    out = {"flash_bytes": info.get("flash_bytes"), "ram_bytes": info.get("ram_bytes")}
+    out.update(run(elf, period_ms=period_ms))
+    return out
+
+
+def _ms(c) -> str:
+    return "-" if c is None else f"{c / F_CPU * 1e3:.2f}"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--laws", default=",".join(DEFAULT_LAWS))
     ap.add_argument("--robot", default="scout3")
     ap.add_argument("--traj", default="line_traj")
+    ap.add_argument("--period-ms", type=int, default=5, help="control period of the closed-loop run")
+    ap.add_argument("--no-closed-loop", action="store_true", help="only the per-call law bench")
     ap.add_argument("--out", default=str(REPO / "build" / "bench"))
     args = ap.parse_args(argv)
     robot = load_robot(args.robot)
     _, Xd, Xm = test_states(robot, args.traj, 61, 1)
+    load0 = [round(v, 2) for v in os.getloadavg()]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.laws.split(","):
-            rows.append(measure(robot, name, Xm, Xd, Path(tmp)))
-            print(f"{name}: {rows[-1]['cycles_max']} cycles worst per arm, "
-                  f"error max {rows[-1]['error_max']:.3%}", flush=True)
-    md = [f"# Control-law cost on the simulated ATmega2560 ({args.robot}, accuracy set of {args.traj})", "",
-          "One call of scout_law_control (one arm: gain, feedback, gravity, Coulomb compensation), "
-          "timed by marker PA1 on simavr at 16 MHz over the 61 perturbed states of "
-          "`scout-codegen accuracy` (joint errors U(+-0.1) rad, velocity errors U(+-0.5) rad/s, "
-          "seed 1); error = |u_fb - u_fb,exact| / |u_fb,exact| against a Riccati solve at the "
-          "same state, from the MCU's own outputs. Both arms = 2 calls. psa1 (one expansion point, "
-          "straight-line float code after CSE) is the naive baseline.", "",
-          "| law | cycles median | cycles worst | both arms worst (ms) | error median | error max | law flash (B) | law RAM (B) | float ops |",
-          "|---|---|---|---|---|---|---|---|---|"]
+            r = measure(robot, name, Xm, Xd, Path(tmp))
+            r["expansion"] = expansion_text(build_program(robot, name))
+            if not args.no_closed_loop and robot.name == "scout3":
+                r["closed_loop"] = closed_loop(name, args.period_ms)
+            rows.append(r)
+            cl = r.get("closed_loop", {})
+            print(f"{name}: law {r['cycles_max']} cycles worst per arm, error max {r['error_max']:.3%}; "
+                  f"whole update worst {cl.get('update_cycles_max')}, overruns {cl.get('overruns')}",
+                  flush=True)
+    hz = 1000 // args.period_ms
+    md = [f"# Control update cost on the simulated ATmega2560 ({args.robot}, {args.traj})", "",
+          "Produced by `python -m scout_hil.law_bench` (`make bench`), one run; load average "
+          f"{load0} at its start (cycle counts are simulated, independent of the load).", "",
+          "**Whole update** (columns 2-4): cycles between the rising and falling edge of marker PA0 "
+          "around the firmware's app_control_update, measured on simavr at 16 MHz in the closed "
+          f"loop: line_traj with both arms holding 0.3 kg, control period {args.period_ms} ms "
+          f"({hz} Hz), telemetry at 20 Hz, every update from START to 1 s after the motion's end. "
+          "One update = read the potentiometer sums, estimate angle and velocity (6 joints), "
+          "interpolate the trajectory and the servo hand-off, the law for both arms "
+          "(scout_law_control_q: feedback + gravity + Coulomb), add the feed-forward, map torque "
+          "to servo speed and angle to pulse, command the 6 servos; interrupts taken meanwhile are "
+          "included, telemetry is sent after the edge. Overruns: the firmware's own counter "
+          "(updates started 1 ms or more late), zeroed right after START.", "",
+          "**Law call** (columns 5-6): one call of scout_law_control_q (one arm), marker PA1, "
+          "on a bench firmware (firmware/bench/law_bench.c) without interrupts; the 'in loop' "
+          "column is both arms in the closed-loop run above (marker PA1, interrupts included).", "",
+          "**Error** (columns 7-8): test set = the 61 states of `scout-codegen accuracy` (line_traj "
+          "sampled at 61 instants, desired state on it, measured state perturbed by joint errors "
+          "U(+-0.1) rad and velocity errors U(+-0.5) rad/s, seed 1), given to the MCU in the "
+          "firmware's integer units (1e-4 rad, 1e-3 rad/s); metric = |u_fb - u_fb,exact|_2 / "
+          "|u_fb,exact|_2 per state with u_fb = u - u_add (u read back from the MCU in 1e-3 N m; "
+          "u_add = g(q) + Coulomb(qd_des) of the model) and u_fb,exact = -G_SDRE(x)(x - x_des) from "
+          "a Riccati solve at the same state; median and max over the set (the max moves with the "
+          "set: it is its single worst state).", "",
+          "**Flash / RAM**: the whole firmware built with that law (avr-size; RAM = static .data + "
+          ".bss, budget 4096 B); law flash = the law object alone.", "",
+          "psa1 (one expansion point, straight-line float code after sympy CSE) is the naive "
+          "baseline.", "",
+          "| law | update cycles median | update cycles worst | update worst (ms) | law call cycles worst (1 arm) | law in loop worst (2 arms) | error median | error max | overruns at "
+          f"{hz} Hz | peak error (mm) | firmware flash (B) | firmware RAM (B) | law flash (B) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append(f"| {r['law']} | {r['cycles_median']:.0f} | {r['cycles_max']} | {r['ms_two_arms_max']:.2f} | "
-                  f"{r['error_median']:.3%} | {r['error_max']:.3%} | {r['flash_bytes']} | {r['ram_bytes']} | {r['float_ops']} |")
+        c = r.get("closed_loop", {})
+        md.append(f"| {r['law']} | {c.get('update_cycles_median', '-')} | {c.get('update_cycles_max', '-')} | "
+                  f"{_ms(c.get('update_cycles_max'))} | {r['cycles_max']} | {c.get('law_cycles_max', '-')} | "
+                  f"{r['error_median']:.3%} | {r['error_max']:.3%} | {c.get('overruns', '-')} | "
+                  f"{c.get('peak_err_true_mm', '-')} | {c.get('flash_bytes', '-')} | {c.get('ram_bytes', '-')} | "
+                  f"{r['flash_bytes']} |")
+    md += ["", "Expansion points:", ""] + [f"- {r['law']}: {r['expansion']}" for r in rows]
     out = Path(args.out)
     write_atomic(out / "law_cycles.md", "\n".join(md) + "\n")
-    write_atomic(out / "law_cycles.json", json.dumps(rows, indent=2) + "\n")
+    write_atomic(out / "law_cycles.json", json.dumps({"load_average_start": load0, "period_ms": args.period_ms,
+                                                       "rows": rows}, indent=2, default=str) + "\n")
     print("\n".join(md))
     return 0
 
