@@ -1,0 +1,43 @@
+"""The firmware's control loop at 200 Hz (CTRL_PERIOD_MS = 5) with the fixed-point PSA law, in
+the closed loop through the real firmware on simavr: a full line_traj run with both arms, zero
+overruns (the firmware's own counter and flag, telemetry on) and the arms on target.
+The cycle budget itself is a bench figure (`make bench`: build/bench/law_cycles.md)."""
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from scout_hil import experiment as ex
+from scout_hil.update_rate import run
+
+REPO = Path(__file__).resolve().parents[2]
+LAW = "psa1g40q"
+
+
+@pytest.fixture(scope="module")
+def elf_200hz():
+    proc = subprocess.run(["make", "-s", "firmware", f"LAW={LAW}", "BUILD=build/hil/fw-200hz"],
+                          cwd=REPO, capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
+    return REPO / "build" / "hil" / "fw-200hz" / "firmware" / "scout.elf"
+
+
+@pytest.fixture(scope="module")
+def result(elf_200hz, bridge_exe):
+    return run(elf_200hz, period_ms=5, bridge=bridge_exe)
+
+
+def test_200hz_run_has_no_overrun(result):
+    assert result["reset_stats_result"] == 0
+    assert result["overruns"] == 0, result
+    assert not result["overrun_flag_seen"]
+    # every period from START to the end got its update (none skipped), and telemetry flowed
+    assert abs(result["updates"] - result["expected_updates"]) <= 1, result
+    assert result["telemetry_messages"] >= 15 * 3
+
+
+def test_200hz_run_tracks_and_reaches_the_target(result):
+    assert result["done"]
+    assert result["peak_err_true_mm"] < 1e3 * ex.STUDY_PEAK["both"], result
+    assert result["final_err_mm"] < 5.0, result
