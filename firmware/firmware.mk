@@ -1,11 +1,15 @@
 # Firmware for the Arduino Mega 2560: generated headers, AVR build, size budget, flashing.
 # Included by the top Makefile (which defines PY, VENV, BUILD, ROBOT). Targets:
-#   make firmware [LAW=psa1]    build/firmware/scout.elf + scout.hex, prints flash / RAM use
+#   make firmware [LAW=psa1g40q] build/firmware/scout.elf + scout.hex, prints flash / RAM use
 #   make firmware-gen           only the generated headers (build/gen/, build/gen/mavlink/)
 #   make flash PORT=/dev/ttyACM0
 #   make firmware-sim-harness   build/firmware/sim_harness (simavr smoke-test runner)
 
-LAW ?= psa1
+# Default law: the fixed-point grid PSA (Q15, 9 x 9 nodes over q2, q3): about 5 700 cycles per
+# arm, within 0.31 % of the exact SDRE on the accuracy set, so a whole update takes ~31 000
+# cycles and CTRL_PERIOD_MS can be 5 (200 Hz). LAW=psa1 is the study's float law (the naive
+# emission, ~180 000 cycles per arm: 50 ms only).
+LAW ?= psa1g40q
 PORT ?=
 GEN := $(BUILD)/gen
 MAVGEN_DIR := $(GEN)/mavlink

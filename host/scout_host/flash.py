@@ -23,7 +23,7 @@ def register(sub) -> None:
                        description=__doc__, epilog=EXAMPLES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--port", required=True, metavar="DEV", help="the Mega's serial port")
-    p.add_argument("--law", metavar="LAW", help="control law to build (make's LAW=, default psa1)")
+    p.add_argument("--law", metavar="LAW", help="control law to build (make's LAW=, default psa1g40q)")
     p.set_defaults(fn=cmd_flash)
 
 
