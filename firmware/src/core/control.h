@@ -1,5 +1,5 @@
-/* One control update: measure -> interpolate -> law per arm + feed-forward -> servo commands,
-   in the link's integer units (1e-4 rad, 1e-3 rad/s, 1e-3 N m). */
+/* One control update: measure -> interpolate -> law per arm + feed-forward -> servo commands. */
+/* All in the link's integer units: angles 1e-4 rad, velocities 1e-3 rad/s, torques 1e-3 N m. */
 #ifndef SCOUT_CORE_CONTROL_H
 #define SCOUT_CORE_CONTROL_H
 

@@ -1,5 +1,5 @@
-/* Joint state from the potentiometers: calibrated angle and filtered-difference velocity, in the
-   link's integer units (angles 1e-4 rad, velocities 1e-3 rad/s): no float in the control path. */
+/* Joint state from the potentiometers: calibrated angle and filtered-difference velocity. */
+/* In the link's integer units (angles 1e-4 rad, velocities 1e-3 rad/s): no float on the path. */
 #ifndef SCOUT_CORE_ESTIMATOR_H
 #define SCOUT_CORE_ESTIMATOR_H
 

@@ -104,7 +104,7 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
 {
     uint8_t k = *seg, c, vsh;
     const waypoint_t *a, *b;
-    uint16_t dt, s15, vk;
+    uint16_t dt, s16, vk;
     int32_t half;
     uint32_t n;
 
@@ -128,10 +128,9 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
     a = &t->wp[k];
     b = &t->wp[k + 1];
     dt = (uint16_t)(b->t_ms - a->t_ms); /* > 0: times increase (traj_check_item) */
-    /* s = (t - t_a) / dt in Q15 (|dq| * s stays inside int32 for any two int16 angles);
-       velocity factor 100 / dt (1e-4 rad per ms -> 1e-3 rad/s) in Q(vsh), vsh as large as keeps
-       it below 2^16 (so |dq| * vk stays inside int32 too) */
-    s15 = udiv_q16((uint32_t)(t_ms - a->t_ms) << 15, dt);
+    /* s = (t - t_a) / dt in Q16; velocity factor 100 / dt (1e-4 rad per ms -> 1e-3 rad/s) in
+       Q(vsh), vsh as large as keeps it below 2^16 (so |dq| * vk stays inside int32) */
+    s16 = udiv_q16((uint32_t)(t_ms - a->t_ms) << 16, dt);
     vsh = 25;
     n = 100UL << 25;
     while (vsh > 0 && n >= ((uint32_t)dt << 16)) {
@@ -142,13 +141,14 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
     half = vsh ? 1L << (vsh - 1) : 0;
     for (c = 0; c < SCOUT_CH; c++) {
         int32_t dq = (int32_t)b->q[c] - a->q[c];
-        /* a 16 x 16 multiply when the step fits int16 (always, within the joint limits) */
-        int32_t ds = dq == (int16_t)dq ? (int32_t)(int16_t)dq * (int32_t)s15 : dq * (int32_t)s15;
-        out->q[c] = clamp16(a->q[c] + ((ds + 16384) >> 15));
+        if (dq == (int16_t)dq) /* always within the joint limits: a 16 x 16 product, >> 16 */
+            out->q[c] = clamp16(a->q[c] + (((int32_t)(int16_t)dq * (int32_t)s16 + 0x8000L) >> 16));
+        else /* a step beyond 3.3 rad: Q15, so that the product stays inside int32 */
+            out->q[c] = clamp16(a->q[c] + ((dq * (int32_t)(s16 >> 1) + 0x4000L) >> 15));
         int32_t p = (int32_t)clamp16(dq) * (int32_t)vk + half;
         out->qd[c] = clamp16(vsh >= 16 ? (p >> 16) >> (vsh - 16) : p >> vsh); /* >> 16: byte moves */
         out->ff[c] = (a->ff[c] || b->ff[c]) && t->ff_scale > 0.0f
-                         ? ff_mnm((float)a->ff[c] + (float)s15 * (1.0f / 32768.0f) *
+                         ? ff_mnm((float)a->ff[c] + (float)s16 * (1.0f / 65536.0f) *
                                                         (float)(b->ff[c] - a->ff[c]),
                                   t->ff_scale)
                          : 0;
