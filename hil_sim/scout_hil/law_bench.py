@@ -123,6 +123,81 @@ def measure(robot, law_name: str, X, XD, workdir: Path) -> dict:
             "float_ops": int(sum(ops.values())), "meta": {k: v for k, v in lp.meta.items() if k != "expansion"}}
 
 
+UPDATE_HARNESS = REPO / "firmware" / "bench" / "update_bench.c"
+CORE = REPO / "firmware" / "src"
+CORE_SOURCES = ["control", "estimator", "traj", "servo", "speed_map", "params", "crc16"]
+
+
+def _update_data(robot, period_ms: int, items) -> str:
+    """update_data.h: line_traj's waypoints and, every period, the potentiometer sums of the
+    desired angles plus a smooth deterministic offset (+-0.03 rad), as the ADC would give them."""
+    t_wp = np.array([t for t, _, _ in items], float)
+    q_wp = np.array([q for _, q, _ in items], float) * 1e-4
+    n = int(t_wp[-1] // period_ms) + 1
+    rows = []
+    for k in range(n):
+        t = k * period_ms
+        q = np.array([np.interp(t, t_wp, q_wp[:, c]) for c in range(q_wp.shape[1])])
+        q += 0.03 * np.sin(2 * np.pi * (t / 700.0 + np.arange(len(q)) / len(q)))
+        pots = [robot.joints[c % robot.n].pot for c in range(len(q))]
+        counts = [min(1023, max(0, round((p.offset + p.gain * v) * 1023 / 5.0))) for p, v in zip(pots, q)]
+        rows.append("{" + ", ".join(str(4 * c) for c in counts) + "}")
+    wps = ",\n".join("  {%d, {%s}, {%s}}" % (t, ", ".join(map(str, q)), ", ".join(map(str, ff)))
+                     for t, q, ff in items)
+    return (f"#include <avr/pgmspace.h>\n#include \"core/traj.h\"\n#define UB_N {n}\n"
+            f"#define UB_PERIOD_MS {period_ms}\n#define UB_ITEMS {len(items)}\n"
+            f"static const waypoint_t ub_items[UB_ITEMS] PROGMEM = {{\n{wps}\n}};\n"
+            f"static const uint16_t ub_sums[UB_N][{len(items[0][1])}] PROGMEM = {{\n"
+            + ",\n".join("  " + r for r in rows) + "\n};\n")
+
+
+def stage_costs(robot, law_name: str, workdir: Path, period_ms: int = 5) -> dict:
+    """Cycles of each stage of one control update (firmware/bench/update_bench.c: the real
+    src/core logic and the law on simavr, interrupts off) over line_traj at period_ms."""
+    from .experiment import line_waypoints
+    from scout_codegen.emit import robot_header
+    d = workdir / f"stages-{law_name}"
+    d.mkdir(parents=True, exist_ok=True)
+    digest = description_digest(robot, law_name, {})
+    h, c = emit_c(build_program(robot, law_name), digest)
+    (d / "scout_law.h").write_text(h)
+    (d / "scout_law.c").write_text(c)
+    (d / "scout_robot.h").write_text(robot_header(robot, digest))
+    (d / "update_data.h").write_text(_update_data(robot, period_ms, line_waypoints()))
+    flags = ["-mmcu=atmega2560", f"-DF_CPU={F_CPU}UL", "-Os", "-std=gnu11", "-Wall", "-Wextra", "-Werror",
+             "-ffunction-sections", "-fdata-sections", "-Wl,--gc-sections",
+             "-DCORE_FLASH=__attribute__((__progmem__))", f"-I{CORE}", f"-I{d}"]
+    srcs = [str(CORE / "core" / f"{n}.c") for n in CORE_SOURCES] + [str(d / "scout_law.c"), str(UPDATE_HARNESS)]
+    elf = d / "update_bench.elf"
+    subprocess.run(["avr-gcc", *flags, "-o", str(elf), *srcs, "-lm"], check=True)
+    rise, spans = {}, {1: [], 2: [], 3: []}
+    done = False
+    with Bridge(elf, uart="stream", marker_pins="A0,A1,A2,A3") as br:
+        for _ in range(20000):
+            r = br.tick([0] * 6, cycles=160000)
+            for cyc, idx, level in r.markers:
+                if idx == 0 and level:
+                    done = True
+                elif level:
+                    rise[idx] = cyc
+                elif idx in rise:
+                    spans[idx].append(cyc - rise.pop(idx))
+            if done:
+                break
+    if not done:
+        raise RuntimeError(f"{law_name}: update bench did not finish")
+    measure_c, traj_c = np.array(spans[2][0::2]), np.array(spans[2][1::2])
+    run_c, law_c = np.array(spans[3]), np.array(spans[1])
+    map_c = run_c - law_c - traj_c
+    whole = measure_c + run_c
+
+    def st(a):
+        return {"median": int(np.median(a)), "max": int(a.max())}
+    return {"law": law_name, "updates": len(run_c), "period_ms": period_ms,
+            "pots_estimator": st(measure_c), "interpolation_handoff": st(traj_c), "law_both_arms": st(law_c),
+            "ff_speed_pulse_mapping": st(map_c), "whole_without_interrupts": st(whole)}
+
+
 def expansion_text(lp) -> str:
     """Where the law's approximation is taken, for the table's notes."""
     m = lp.meta
@@ -174,6 +249,8 @@ def main(argv=None) -> int:
         for name in args.laws.split(","):
             r = measure(robot, name, Xm, Xd, Path(tmp))
             r["expansion"] = expansion_text(build_program(robot, name))
+            if robot.name == "scout3":
+                r["stages"] = stage_costs(robot, name, Path(tmp), args.period_ms)
             if not args.no_closed_loop and robot.name == "scout3":
                 r["closed_loop"] = closed_loop(name, args.period_ms)
             rows.append(r)
@@ -221,6 +298,19 @@ def main(argv=None) -> int:
                   f"{c.get('peak_err_true_mm', '-')} | {c.get('flash_bytes', '-')} | {c.get('ram_bytes', '-')} | "
                   f"{r['flash_bytes']} |")
     md += ["", "Expansion points:", ""] + [f"- {r['law']}: {r['expansion']}" for r in rows]
+    md += ["", "**Stages of one update** (firmware/bench/update_bench.c: the firmware's src/core logic "
+           "and the law on simavr with interrupts off, line_traj's waypoints, potentiometer sums of "
+           f"the desired angles + 0.03 rad, one update per {args.period_ms} ms of trajectory time; "
+           "cycles median / worst):", "",
+           "| law | pots + estimator | interpolation + hand-off | law, both arms | feed-forward + speed/pulse mapping | whole |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        g = r.get("stages")
+        if g:
+            md.append(f"| {r['law']} | " + " | ".join(
+                f"{g[k]['median']} / {g[k]['max']}" for k in ("pots_estimator", "interpolation_handoff",
+                                                           "law_both_arms", "ff_speed_pulse_mapping",
+                                                           "whole_without_interrupts")) + " |")
     out = Path(args.out)
     write_atomic(out / "law_cycles.md", "\n".join(md) + "\n")
     write_atomic(out / "law_cycles.json", json.dumps({"load_average_start": load0, "period_ms": args.period_ms,
