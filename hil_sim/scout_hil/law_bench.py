@@ -120,7 +120,8 @@ def measure(robot, law_name: str, X, XD, workdir: Path) -> dict:
             "cycles_max": int(cyc.max()), "ms_two_arms_max": 2 * cyc.max() / F_CPU * 1e3,
             "error_median": float(np.median(err)), "error_p95": float(np.percentile(err, 95)),
             "error_max": float(np.max(err)), "flash_bytes": flash, "ram_bytes": ram,
-            "float_ops": int(sum(ops.values())), "meta": {k: v for k, v in lp.meta.items() if k != "expansion"}}
+            "float_ops": int(sum(ops.values())), "meta": {k: v for k, v in lp.meta.items() if k != "expansion"},
+            "u_mnm": np.rint(U * U_UNITS).astype(int).tolist(), "source": str(d / "scout_law.c")}
 
 
 UPDATE_HARNESS = REPO / "firmware" / "bench" / "update_bench.c"
@@ -313,8 +314,9 @@ def main(argv=None) -> int:
                                                            "whole_without_interrupts")) + " |")
     out = Path(args.out)
     write_atomic(out / "law_cycles.md", "\n".join(md) + "\n")
+    keep = [{k: v for k, v in r.items() if k not in ("u_mnm", "source")} for r in rows]
     write_atomic(out / "law_cycles.json", json.dumps({"load_average_start": load0, "period_ms": args.period_ms,
-                                                       "rows": rows}, indent=2, default=str) + "\n")
+                                                       "rows": keep}, indent=2, default=str) + "\n")
     print("\n".join(md))
     return 0
 

@@ -136,3 +136,52 @@ def test_uadd_is_the_law_without_feedback(scout, emitted, name):
         lib.scout_law_uadd(F6(*x), F6(*xd), u)
         ref = scout.g(x[:3]) + scout.friction_coulomb(xd[3:])
         assert np.max(np.abs(np.array(u[:]) - ref)) < 1e-5 * np.max(np.abs(ref)) + COULOMB_TABLE_ERROR
+
+
+def _units(x):
+    """A state in the firmware's integer units (1e-4 rad, 1e-3 rad/s), and back in SI."""
+    q = [int(round(v * 1e4)) for v in x[:3]] + [int(round(v * 1e3)) for v in x[3:]]
+    return q, np.array(q[:3], float) * 1e-4, np.array(q[3:], float) * 1e-3
+
+
+@pytest.mark.parametrize("name", ["psa1", "closed", "psa1g40q"])
+def test_integer_entry_matches_numeric_law(scout, emitted, name):
+    """scout_law_control_q (the firmware's entry: integer units in, 1e-3 N m out) against the
+    numeric law at the same (quantised) state: within the float law's tolerance (the Q15
+    encoding's for the fixed-point unit) plus the milli-N m rounding."""
+    lp, d = emitted[name]
+    so = d / "law_q.so"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-shared", "-fPIC",
+                    "-o", str(so), str(d / "scout_law.c"), "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    law = make_law(scout, name)
+    I6, I3 = ctypes.c_int16 * 6, ctypes.c_int16 * 3
+    X, XD = random_states(500, seed=11)
+    tol = {"psa1g40q": 4e-3}.get(name, 1e-4)
+    for x, xd in zip(X, XD):
+        xi, q, qd = _units(x)
+        xdi, qdes, qddes = _units(xd)
+        u = I3()
+        lib.scout_law_control_q(I6(*xi), I6(*xdi), u)
+        ref = law.control(np.concatenate([q, qd]), np.concatenate([qdes, qddes]))
+        assert np.max(np.abs(np.array(u[:]) * 1e-3 - ref)) <= \
+            tol * np.max(np.abs(ref)) + 0.5e-3 + COULOMB_TABLE_ERROR
+
+
+def test_integer_uadd_is_the_model(scout, emitted):
+    """The fixed-point unit at zero tracking error is g(q) + Coulomb(qd_des) of the model (its
+    cosine table and Stribeck table in integers) to within 1e-3 N m."""
+    lp, d = emitted["psa1g40q"]
+    so = d / "law_q0.so"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", "-o", str(so), str(d / "scout_law.c"),
+                    "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    I6, I3 = ctypes.c_int16 * 6, ctypes.c_int16 * 3
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        x = np.concatenate([rng.uniform(-3.1, 3.1, 3), rng.uniform(-2.0, 2.0, 3)])
+        xi, q, qd = _units(x)
+        u = I3()
+        lib.scout_law_control_q(I6(*xi), I6(*xi), u)
+        ref = scout.g(q) + scout.friction_coulomb(qd)
+        assert np.max(np.abs(np.array(u[:]) * 1e-3 - ref)) <= 1.0e-3, (x, u[:], ref)
