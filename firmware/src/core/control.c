@@ -10,8 +10,7 @@
 
 static int16_t to_units(float rad)
 {
-    float x = rad * Q_UNITS_PER_RAD;
-    return (int16_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
+    return (int16_t)scout_round(rad * Q_UNITS_PER_RAD);
 }
 
 uint8_t control_configure(control_cfg_t *cfg, const float v[P_COUNT])
@@ -109,8 +108,7 @@ void control_run(control_state_t *s, const control_cfg_t *cfg, const traj_t *t, 
             const float off = (pre[c] + (float)d.ff[c] * (1.0f / U_UNITS_PER_NM)) * cfg->inv_k[c] *
                               Q_UNITS_PER_RAD;
             if (off == off)
-                target += off > 65534.0f ? 65534 : off < -65534.0f ? -65534
-                          : (int32_t)(off >= 0.0f ? off + 0.5f : off - 0.5f);
+                target += off > 65534.0f ? 65534 : off < -65534.0f ? -65534 : scout_round(off);
         }
         if (target < cfg->lim.lo[c]) {
             target = cfg->lim.lo[c];

@@ -1,13 +1,8 @@
 /* Joint state from the potentiometers: calibrated angle and filtered-difference velocity. */
 #include "estimator.h" /* declarations */
-#include "scout.h"     /* ADC_OVERSAMPLE, ADC_COUNTS_FULL_SCALE, ADC_VREF_V, Q_UNITS_PER_RAD */
+#include "scout.h"     /* ADC_OVERSAMPLE, ADC_VREF_V, Q_UNITS_PER_RAD, scout_round */
 
 #define QD4_PER_UNIT_S (4.0f * QD_UNITS_PER_RAD_S / Q_UNITS_PER_RAD) /* 1e-4 rad/s -> qd4 */
-
-static int32_t round_to_i32(float x)
-{
-    return (int32_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
-}
 
 uint8_t pot_cal_init(pot_cal_t *cal, float gain_v_per_rad, float offset_v)
 {
@@ -17,11 +12,11 @@ uint8_t pot_cal_init(pot_cal_t *cal, float gain_v_per_rad, float offset_v)
     if (gain_v_per_rad < 0.01f && gain_v_per_rad > -0.01f)
         return 0;
     k1 = v_per_count / gain_v_per_rad * Q_UNITS_PER_RAD; /* units per count, |k1| < 1222 */
-    k16 = round_to_i32(k1 * 65536.0f);
+    k16 = scout_round(k1 * 65536.0f);
     ki = (float)(k16 >> 16);                              /* floor */
     cal->ki = (int16_t)ki;
     cal->kf = (uint16_t)(k16 & 0xFFFF);
-    cal->k0 = round_to_i32(-offset_v / gain_v_per_rad * Q_UNITS_PER_RAD);
+    cal->k0 = scout_round(-offset_v / gain_v_per_rad * Q_UNITS_PER_RAD);
     return 1;
 }
 

@@ -26,4 +26,11 @@
 #define QD_UNITS_PER_RAD_S 1000.0f /* joint velocities: 1e-3 rad/s */
 #define U_UNITS_PER_NM 1000.0f     /* torques: 1e-3 N m (the speed map's integer scale) */
 
+/* Nearest integer, halves away from zero: the one float -> integer rounding of the set-up code
+   (the control path itself has no float). */
+static inline int32_t scout_round(float x)
+{
+    return (int32_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
+}
+
 #endif

@@ -1,11 +1,6 @@
 /* Servo pulse arithmetic: VarSpeedServo-style ramp and angle <-> pulse calibration. */
 #include "servo.h" /* servo_cal_t */
-#include "scout.h" /* SERVO_TICKS_PER_US, Q_UNITS_PER_RAD */
-
-static int32_t round_to_i32(float x)
-{
-    return (int32_t)(x >= 0.0f ? x + 0.5f : x - 0.5f);
-}
+#include "scout.h" /* SERVO_TICKS_PER_US, Q_UNITS_PER_RAD, scout_round */
 
 uint8_t servo_cal_init(servo_cal_t *cal, uint16_t pmin_us, uint16_t pmax_us, float ang_min,
                        float ang_max)
@@ -15,9 +10,9 @@ uint8_t servo_cal_init(servo_cal_t *cal, uint16_t pmin_us, uint16_t pmax_us, flo
         return 0;
     cal->pmin = (uint16_t)(pmin_us * SERVO_TICKS_PER_US);
     cal->pmax = (uint16_t)(pmax_us * SERVO_TICKS_PER_US);
-    cal->amin = round_to_i32(ang_min * Q_UNITS_PER_RAD);
+    cal->amin = scout_round(ang_min * Q_UNITS_PER_RAD);
     per_unit = (float)(cal->pmax - cal->pmin) / (span * Q_UNITS_PER_RAD); /* ticks per 1e-4 rad */
-    cal->k = round_to_i32(per_unit * 262144.0f);
+    cal->k = scout_round(per_unit * 262144.0f);
     d = (float)(cal->pmax - cal->pmin) * 262144.0f / (float)(cal->k < 0 ? -cal->k : cal->k);
     cal->dmax = d >= 65535.0f ? 65535u : (uint16_t)d + 1u;
     return 1;
@@ -57,7 +52,7 @@ uint16_t servo_angle_to_ticks(const servo_cal_t *cal, float angle)
         u = 32767.0f;
     else if (u < -32767.0f)
         u = -32767.0f;
-    return servo_units_to_ticks(cal, (int16_t)round_to_i32(u));
+    return servo_units_to_ticks(cal, (int16_t)scout_round(u));
 }
 
 float servo_ticks_to_angle(const servo_cal_t *cal, uint16_t ticks)

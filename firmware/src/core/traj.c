@@ -1,6 +1,7 @@
 /* Trajectory validation, interpolation and servo hand-off. */
 #include "traj.h"  /* declarations */
 #include "crc16.h" /* crc16_byte */
+#include "speed_map.h" /* torque_to_mnm: feed-forward counts -> 1e-3 N m */
 
 /* SCOUT_TRAJ_RESULT values used here (the dialect's numbers, kept free of MAVLink headers). */
 #define TR_TIME_ORDER 3u
@@ -52,19 +53,6 @@ uint16_t traj_end_ms(const traj_t *t)
     return t->count ? t->wp[t->count - 1].t_ms : 0;
 }
 
-/* ff count * ff_scale [N m] -> 1e-3 N m, saturated (float: only for waypoints that carry one). */
-static int16_t ff_mnm(float counts, float ff_scale)
-{
-    float m = counts * ff_scale * U_UNITS_PER_NM;
-    if (!(m == m))
-        return 0;
-    if (m >= 32767.0f)
-        return 32767;
-    if (m <= -32767.0f)
-        return -32767;
-    return (int16_t)(m >= 0.0f ? m + 0.5f : m - 0.5f);
-}
-
 /* Hold waypoint w at rest. */
 static void sample_at(const traj_t *t, const waypoint_t *w, traj_sample_t *out)
 {
@@ -72,7 +60,7 @@ static void sample_at(const traj_t *t, const waypoint_t *w, traj_sample_t *out)
     for (c = 0; c < SCOUT_CH; c++) {
         out->q[c] = w->q[c];
         out->qd[c] = 0;
-        out->ff[c] = w->ff[c] && t->ff_scale > 0.0f ? ff_mnm((float)w->ff[c], t->ff_scale) : 0;
+        out->ff[c] = w->ff[c] && t->ff_scale > 0.0f ? torque_to_mnm((float)w->ff[c] * t->ff_scale) : 0;
     }
 }
 
@@ -148,9 +136,9 @@ void traj_sample(const traj_t *t, uint32_t t_ms, uint8_t *seg, traj_sample_t *ou
         int32_t p = (int32_t)clamp16(dq) * (int32_t)vk + half;
         out->qd[c] = clamp16(vsh >= 16 ? (p >> 16) >> (vsh - 16) : p >> vsh); /* >> 16: byte moves */
         out->ff[c] = (a->ff[c] || b->ff[c]) && t->ff_scale > 0.0f
-                         ? ff_mnm((float)a->ff[c] + (float)s16 * (1.0f / 65536.0f) *
-                                                        (float)(b->ff[c] - a->ff[c]),
-                                  t->ff_scale)
+                         ? torque_to_mnm(((float)a->ff[c] + (float)s16 * (1.0f / 65536.0f) *
+                                                                (float)(b->ff[c] - a->ff[c])) *
+                                         t->ff_scale)
                          : 0;
     }
 }
