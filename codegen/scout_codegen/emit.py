@@ -9,6 +9,7 @@ arithmetic, no allocation, and only sinf/cosf/sqrtf/expf from libm:
         u = -G(x) (x - xdes) + g(q) + b_Coulomb(qd_des)      (N m)
 
 x = [q; qd] (rad, rad/s) of one arm in the model's joint angles, xdes the desired state.
+Every unit also has the firmware's integer entry point scout_law_control_q (emit_units.py).
 """
 from __future__ import annotations
 

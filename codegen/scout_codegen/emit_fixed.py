@@ -11,6 +11,10 @@ B[j][m] = D_(m-1) (laws.GridPSALaw). In integers, with fixed ranges r_m (z) and 
 with Lambda_j = max over nodes of sum_mi |B_jmi r_m rho_i|, so acc never overflows int32
 (|acc| <= 32767^2 < 2^31). Errors beyond the ranges clamp: the feedback saturates there, far
 above any actuator's bound (position range 0.5 rad times a gain of ~100 N m/rad).
+Only the (j, m, i) that are non-zero at some node are stored and multiplied (used_terms).
+Two entry points share the tables: scout_law_feedback (float x, e: scout_law_gain and the float
+scout_law_control, mirrored in Python) and scout_law_feedback_q (the firmware's, from integer
+units through Q8 multipliers whose effective ranges are the r, rho above; emit_units.py).
 """
 from __future__ import annotations
 
