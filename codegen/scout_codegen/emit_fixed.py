@@ -11,12 +11,17 @@ B[j][m] = D_(m-1) (laws.GridPSALaw). In integers, with fixed ranges r_m (z) and 
 with Lambda_j = max over nodes of sum_mi |B_jmi r_m rho_i|, so acc never overflows int32
 (|acc| <= 32767^2 < 2^31). Errors beyond the ranges clamp: the feedback saturates there, far
 above any actuator's bound (position range 0.5 rad times a gain of ~100 N m/rad).
+Only the (j, m, i) that are non-zero at some node are stored and multiplied (used_terms).
+Two entry points share the tables: scout_law_feedback (float x, e: scout_law_gain and the float
+scout_law_control, mirrored in Python) and scout_law_feedback_q (the firmware's, from integer
+units through Q8 multipliers whose effective ranges are the r, rho above; emit_units.py).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .emit_table import c_node_lookup, strides as grid_strides
+from .emit_units import ACC_FRAC, QD_UNITS, Q_UNITS, scale_q8, shift_for
 from .outputs import c_float as _f
 
 AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
@@ -24,10 +29,23 @@ E_POS_RANGE = 0.5               # rad, tracking-error range of the Q15 encoding
 VEL_RANGE = 8.0                 # rad/s: velocities and velocity errors (above no-load speeds)
 
 
-def ranges(law):
+def int_scales(law):
+    """Q8 multipliers of the integer entry point (units -> Q15): (z per unit [nm - 1],
+    e per unit [nx]). Rounded down, so the effective ranges are never below the nominal ones."""
     nsel = len(law.select)
-    r = np.array([1.0] + [law.h / 2 * 1.000001] * nsel + [VEL_RANGE] * (len(law.zidx) - nsel))
-    rho = np.array([E_POS_RANGE] * law.n + [VEL_RANGE] * law.n)
+    kz = [scale_q8(32767 / (law.h / 2 * Q_UNITS))] * nsel + \
+         [scale_q8(32767 / (VEL_RANGE * QD_UNITS))] * (len(law.zidx) - nsel)
+    ke = [scale_q8(32767 / (E_POS_RANGE * Q_UNITS))] * law.n + [scale_q8(32767 / (VEL_RANGE * QD_UNITS))] * law.n
+    return kz, ke
+
+
+def ranges(law):
+    """(r [nm], rho [nx]) in rad and rad/s: the values that a Q15 code of 32767 stands for, as
+    the integer multipliers realise them (the float entry point uses the same ranges)."""
+    kz, ke = int_scales(law)
+    units = [Q_UNITS] * law.n + [QD_UNITS] * law.n
+    r = np.array([1.0] + [32767 * 256 / k / units[i] for k, i in zip(kz, law.zidx)])
+    rho = np.array([32767 * 256 / k / u for k, u in zip(ke, units)])
     return r, rho
 
 
@@ -44,21 +62,36 @@ def quantise(law):
     return beta, lam, r, rho
 
 
+def used_terms(law) -> list[tuple[int, int, int]]:
+    """(j, m, i) of every coefficient that is non-zero at some node, in table order. Most are
+    zero at every node (dA, dB live in the lower blocks and depend on few entries): 28 of 108
+    for scout3, so the MCU multiplies only those."""
+    beta = quantise(law)[0]
+    nz = np.any(beta != 0, axis=0)
+    return [tuple(int(v) for v in t) for t in zip(*np.nonzero(nz))]
+
+
+def _chunk(law) -> int:
+    """Nodes per table object (avr-gcc objects stay below 32 KiB)."""
+    return max(1, AVR_OBJECT_MAX // (len(used_terms(law)) * 2))
 
 
 def c_preamble(law) -> str:
     beta, lam, r, rho = quantise(law)
+    terms = used_terms(law)
     nodes = beta.shape[0]
-    per = int(np.prod(beta.shape[1:]))
-    chunk = max(1, AVR_OBJECT_MAX // (per * 2))
+    per = len(terms)
+    packed = np.array([[b[t] for t in terms] for b in beta], dtype=np.int16)
+    chunk = _chunk(law)
     arrays, index = [], []
     for c0 in range(0, nodes, chunk):
-        part = beta[c0:c0 + chunk].reshape(-1, per)
+        part = packed[c0:c0 + chunk]
         body = ",\n".join("  {" + ", ".join(str(int(v)) for v in row) + "}" for row in part)
         arrays.append(f"static const int16_t scout_law_b{c0 // chunk}[{len(part)}][{per}] PROGMEM = {{\n{body}\n}};")
         index.append(f"&scout_law_b{c0 // chunk}[0][0]")
-    return f"""/* Q15 bilinear-form tables of the feedback, {nodes} nodes x {per} coefficients [j][m][i],
- * {beta.nbytes} bytes, in chunks of {chunk} nodes (avr-gcc objects stay below 32 KiB). */
+    return f"""/* Q15 bilinear-form tables of the feedback, {nodes} nodes x the {per} coefficients (of
+ * {beta[0].size} [j][m][i]) that are non-zero somewhere, {packed.nbytes} bytes, in chunks of {chunk}
+ * nodes (avr-gcc objects stay below 32 KiB). */
 {chr(10).join(arrays)}
 static const int16_t *const scout_law_chunks[{len(index)}] = {{{", ".join(index)}}};
 #define SCOUT_LAW_CHUNK {chunk}
@@ -79,6 +112,8 @@ static int16_t scout_q15(float v)
     b.f = v + 12582912.0F;
     return (int16_t)(uint16_t)(b.u & 0xFFFFUL);
 }}
+
+{C_MAC}
 """
 
 
@@ -92,23 +127,134 @@ def c_feedback(law) -> str:
     L += c_node_lookup(law, lambda k, e: f"zq[{k + 1}] = scout_q15(({e}) * scout_law_inv_r[{k + 1}]);")
     for k, i in enumerate(law.zidx[nsel:]):
         L.append(f"    zq[{nsel + 1 + k}] = scout_q15(x[{i}] * scout_law_inv_r[{nsel + 1 + k}]);")
-    L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);",
-          "    /* w[m][i] = zeta_m eps_i / 2 in Q15 (w[0][i] = eps_i / 2): >> 16 is a byte move on",
-          "     * the AVR where >> 15 is a 15-step shift loop; lambda carries the factor 2 */",
-          "    int16_t w[SCOUT_LAW_NM][SCOUT_LAW_NX];",
-          "    for (int i = 0; i < SCOUT_LAW_NX; i++) w[0][i] = (int16_t)(eq[i] >> 1);",
-          "    for (int m = 1; m < SCOUT_LAW_NM; m++)",
-          "        for (int i = 0; i < SCOUT_LAW_NX; i++)",
-          "            w[m][i] = (int16_t)(((int32_t)zq[m] * eq[i]) >> 16);",
-          "    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
-          "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;",
-          "    for (int j = 0; j < SCOUT_LAW_NJ; j++) {",
-          "        int32_t acc = 0;",
-          "        const int16_t *wp = &w[0][0];",
-          "        for (int k = 0; k < SCOUT_LAW_NM * SCOUT_LAW_NX; k++)",
-          "            acc += (int32_t)wp[k] * SCOUT_TABLE_WORD(b++);",
-          "        ufb[j] = scout_law_lambda[j] * (float)acc;",
-          "    }", "}"]
+    L += ["    for (int i = 0; i < SCOUT_LAW_NX; i++) eq[i] = scout_q15(e[i] * scout_law_inv_rho[i]);"]
+    L += _c_products(law)
+    L += [f"    ufb[{j}] = scout_law_lambda[{j}] * (float)acc{j};" for j in range(law.n)] + ["}"]
+    return "\n".join(L)
+
+
+def _c_products(law) -> list[str]:
+    """acc{j} = sum over the used (j, m, i) of w_mi beta_jmi, straight-line: w_0i = eps_i / 2,
+    w_mi = zeta_m eps_i / 2 in Q15 (the high word of the product; lambda carries the factor 2),
+    each product formed once, the table read in order."""
+    terms = used_terms(law)
+    if len(quantise(law)[0]) <= _chunk(law):    # one chunk: no division by the chunk size
+        L = ["    const int16_t *b = scout_law_chunks[0] + node * SCOUT_LAW_NODE_WORDS;"]
+    else:
+        L = ["    const int16_t *b = scout_law_chunks[node / SCOUT_LAW_CHUNK]",
+             "                       + (node % SCOUT_LAW_CHUNK) * SCOUT_LAW_NODE_WORDS;"]
+    pairs = sorted({(m, i) for _, m, i in terms})
+    for m, i in pairs:
+        e = f"(int16_t)(eq[{i}] >> 1)" if m == 0 else f"scout_mulhi(zq[{m}], eq[{i}])"
+        L.append(f"    const int16_t w{m}_{i} = {e};")
+    L.append("    " + "; ".join(f"int32_t acc{j} = 0" for j in range(law.n)) + ";")
+    for j, m, i in terms:
+        L.append(f"    acc{j} = scout_mac(acc{j}, w{m}_{i}, scout_table_next(&b));")
+    return L
+
+
+C_MAC = r"""/* 16 x 16 -> 32 signed products on the AVR's hardware multiplier, inline (the libgcc call,
+ * its register moves and a memory accumulator cost three times as much); portable C elsewhere.
+ * a * b = aH bH 2^16 + (aH bL + aL bH) 2^8 + aL bL, aH, bH signed: MULS/MULSU/MUL, and after
+ * each mixed product C holds its sign bit, which SBC extends into the top byte. */
+#ifdef __AVR__
+static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b)
+{
+    uint8_t z;
+    __asm__("clr %[z]\n\t"
+            "muls %B[a], %B[b]\n\t" "add %C[s], r0\n\t" "adc %D[s], r1\n\t"
+            "mul %A[a], %A[b]\n\t" "add %A[s], r0\n\t" "adc %B[s], r1\n\t"
+            "adc %C[s], %[z]\n\t" "adc %D[s], %[z]\n\t"
+            "mulsu %B[a], %A[b]\n\t" "sbc %D[s], %[z]\n\t"
+            "add %B[s], r0\n\t" "adc %C[s], r1\n\t" "adc %D[s], %[z]\n\t"
+            "mulsu %B[b], %A[a]\n\t" "sbc %D[s], %[z]\n\t"
+            "add %B[s], r0\n\t" "adc %C[s], r1\n\t" "adc %D[s], %[z]\n\t"
+            "clr r1"
+            : [s] "+r"(acc), [z] "=&r"(z)
+            : [a] "a"(a), [b] "a"(b)
+            : "r0");
+    return acc;
+}
+/* (a * b) >> 16, exact (arithmetic shift) */
+static inline int16_t scout_mulhi(int16_t a, int16_t b)
+{
+    return (int16_t)(scout_mac(0, a, b) >> 16);
+}
+/* the next table word, the pointer advanced (LPM Z+; tables lie in the first 64 KiB) */
+static inline int16_t scout_table_next(const int16_t **p)
+{
+    int16_t v;
+    __asm__("lpm %A[v], Z+\n\t" "lpm %B[v], Z+" : [v] "=r"(v), "+z"(*p));
+    return v;
+}
+#else
+static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b) { return acc + (int32_t)a * b; }
+static inline int16_t scout_mulhi(int16_t a, int16_t b) { return (int16_t)(((int32_t)a * b) >> 16); }
+static inline int16_t scout_table_next(const int16_t **p) { return *(*p)++; }
+#endif"""
+
+
+C_Q15_Q8 = """/* v * k / 256 rounded half up and saturated to +-32767 (v first clamped to int16): a Q8
+ * multiplier turns a value in link units into its Q15 code with one 16x16 multiply */
+static inline int16_t scout_q15_q8(int32_t v, int16_t k)
+{
+    const int16_t c = (int16_t)(v > 32767 ? 32767 : v < -32767 ? -32767 : v);
+    const int32_t p = scout_mac(128, c, k) >> 8;
+    return (int16_t)(p > 32767 ? 32767 : p < -32767 ? -32767 : p);
+}"""
+
+
+def out_scales(law):
+    """[(K_j, S_j)]: ufb_j in 1/16 milli-N m = (acc_j * K_j) >> S_j, K_j < 2^15, S_j >= 16."""
+    _, lam, _, _ = quantise(law)
+    out = []
+    for v in lam:
+        c = float(v) * 2.0 ** -29 * 1000.0 * 2 ** ACC_FRAC     # Q4 milli-N m per unit of acc
+        s = shift_for(c)
+        if s < 16:
+            raise ValueError(f"{law.name}: feedback full scale {v:g} N m is too large for int32 sums")
+        out.append((round(c * 2.0 ** s), s))
+    return out
+
+
+def c_out_scale(acc: str, k: int, s: int) -> str:
+    """(acc * k) >> s for |acc| < 2^30, 0 < k < 2^15, s >= 16, without a 32 x 32 product:
+    acc = hi 2^16 + lo, lo unsigned; (hi k 2^16 + lo k) >> s."""
+    lo = f"(int32_t)(((uint32_t)(uint16_t){acc} * {k}u) >> 16)"
+    e = f"scout_mac({lo} + {1 << (s - 17) if s > 16 else 0}L, (int16_t)({acc} >> 16), {k})"
+    return f"{e} >> {s - 16}" if s > 16 else e
+
+
+def c_feedback_q(law) -> str:
+    """static void scout_law_feedback_q(xq, xdq, ufb): ufb = G(x) (x - xdes) in 1/16 milli-N m
+    from the link's integer units; node lookup and every scaling in integers."""
+    nsel = len(law.select)
+    kz, ke = int_scales(law)
+    L = [C_Q15_Q8, "",
+         "static void scout_law_feedback_q(const int16_t xq[SCOUT_LAW_NX], const int16_t xdq[SCOUT_LAW_NX],",
+         "                                 int32_t ufb[SCOUT_LAW_NJ])", "{",
+         "    int node = 0;", "    int16_t zq[SCOUT_LAW_NM];", "    int16_t eq[SCOUT_LAW_NX];",
+         "    zq[0] = 0;   /* unused: the constant term takes eps directly */"]
+    h_u = int(round(law.h * Q_UNITS))
+    for k, (i, lo, size, st) in enumerate(zip(law.select, law.lo, law.shape, grid_strides(law))):
+        L += ["    {   /* nearest node (clamped to the grid): step on while the offset is >= h / 2 */",
+              f"        int32_t z = (int32_t)xq[{i}] - ({int(round(lo * Q_UNITS))}L);",
+              "        uint8_t i = 0;",
+              f"        while (i < {size - 1} && 2 * z >= {h_u}L) {{",
+              f"            z -= {h_u};",
+              "            i++;",
+              "        }",
+              f"        node += i * {st};",
+              f"        zq[{k + 1}] = scout_q15_q8(z, {kz[k]});",
+              "    }"]
+    for k, i in enumerate(law.zidx[nsel:]):
+        L.append(f"    zq[{nsel + 1 + k}] = scout_q15_q8(xq[{i}], {kz[nsel + k]});")
+    for i in range(law.nx):
+        L.append(f"    eq[{i}] = scout_q15_q8((int32_t)xq[{i}] - xdq[{i}], {ke[i]});")
+    L += _c_products(law)
+    for j, (k, sh) in enumerate(out_scales(law)):
+        L.append(f"    ufb[{j}] = {c_out_scale(f'acc{j}', k, sh)};")
+    L.append("}")
     return "\n".join(L)
 
 

@@ -1,20 +1,30 @@
 /* Joint state from the potentiometers: calibrated angle and filtered-difference velocity. */
 #include "estimator.h" /* declarations */
-#include "scout.h"     /* ADC_OVERSAMPLE, ADC_COUNTS_FULL_SCALE, ADC_VREF_V */
+#include "scout.h"     /* ADC_OVERSAMPLE, ADC_VREF_V, Q_UNITS_PER_RAD, scout_round */
+
+#define QD4_PER_UNIT_S (4.0f * QD_UNITS_PER_RAD_S / Q_UNITS_PER_RAD) /* 1e-4 rad/s -> qd4 */
 
 uint8_t pot_cal_init(pot_cal_t *cal, float gain_v_per_rad, float offset_v)
 {
     float v_per_count = ADC_VREF_V / (ADC_COUNTS_FULL_SCALE * (float)ADC_OVERSAMPLE);
+    float k1, ki;
+    int32_t k16;
     if (gain_v_per_rad < 0.01f && gain_v_per_rad > -0.01f)
         return 0;
-    cal->k1 = v_per_count / gain_v_per_rad;
-    cal->k0 = -offset_v / gain_v_per_rad;
+    k1 = v_per_count / gain_v_per_rad * Q_UNITS_PER_RAD; /* units per count, |k1| < 1222 */
+    k16 = scout_round(k1 * 65536.0f);
+    ki = (float)(k16 >> 16);                              /* floor */
+    cal->ki = (int16_t)ki;
+    cal->kf = (uint16_t)(k16 & 0xFFFF);
+    cal->k0 = scout_round(-offset_v / gain_v_per_rad * Q_UNITS_PER_RAD);
     return 1;
 }
 
-float pot_angle(const pot_cal_t *cal, uint16_t adc_sum)
+int16_t pot_units(const pot_cal_t *cal, uint16_t adc_sum)
 {
-    return (float)adc_sum * cal->k1 + cal->k0;
+    int32_t q = cal->k0 + (int32_t)adc_sum * cal->ki +
+                (int32_t)(((uint32_t)adc_sum * cal->kf + 0x8000u) >> 16);
+    return (int16_t)(q > 32767 ? 32767 : q < -32767 ? -32767 : q);
 }
 
 float est_alpha(float dt_s, float tau_s)
@@ -24,21 +34,46 @@ float est_alpha(float dt_s, float tau_s)
     return dt_s / (tau_s + dt_s);
 }
 
-void est_update(joint_est_t *e, float q, float inv_dt, float alpha)
+void est_config(est_cfg_t *cfg, uint16_t period_ms, float tau_s)
 {
+    float dt = (float)period_ms * 1e-3f, a = est_alpha(dt, tau_s);
+    cfg->vk = (int16_t)(QD4_PER_UNIT_S / dt * 64.0f + 0.5f); /* <= 25600 for period_ms >= 1 */
+    cfg->alpha = a >= 0.99999f ? 0u : (uint16_t)(a * 65536.0f + 0.5f);
+}
+
+void est_update(joint_est_t *e, int16_t q, const est_cfg_t *cfg)
+{
+    int32_t dq, d;
     if (!e->primed) {
         e->q = q;
-        e->qd = 0.0f;
+        e->qd = 0;
+        e->qd4 = 0;
         e->primed = 1;
         return;
     }
-    e->qd += alpha * ((q - e->q) * inv_dt - e->qd);
+    dq = (int32_t)q - e->q;
+    if (dq > 32767)
+        dq = 32767;
+    else if (dq < -32767)
+        dq = -32767;
+    /* raw difference quotient [qd4] minus the state, limited to int16 for the Q16 product */
+    d = (((int32_t)(int16_t)dq * cfg->vk + 32) >> 6) - e->qd4;
+    if (d > 32767)
+        d = 32767;
+    else if (d < -32767)
+        d = -32767;
+    if (cfg->alpha)
+        d = ((int32_t)(int16_t)d * (int32_t)cfg->alpha + 0x8000L) >> 16;
+    e->qd4 += d;
+    d = (e->qd4 + 2) >> 2;
+    e->qd = (int16_t)(d > 32767 ? 32767 : d < -32767 ? -32767 : d);
     e->q = q;
 }
 
 void est_reset(joint_est_t *e)
 {
-    e->q = 0.0f;
-    e->qd = 0.0f;
+    e->q = 0;
+    e->qd = 0;
+    e->qd4 = 0;
     e->primed = 0;
 }
