@@ -206,3 +206,77 @@ class Robot:
 
 def load_robot(name_or_path, payload: float | None = None) -> Robot:
     return Robot(load_spec(name_or_path), payload)
+
+
+# --- a robot whose parameters differ from its description's (Monte-Carlo plants) ---------------
+# The model is linear in each link's inertial parameters: M, Cbar and g are sums over links of
+# a mass part (m_i with the COM where the description puts it) and an inertia part (I_i), plus
+# the payload's. So a description with link masses scaled by a_i and inertias by b_i has the
+# model  nominal + sum_i (a_i - 1) [mass part i] + (b_i - 1) [inertia part i], exactly, where
+# each part is the one model derived (and cached) from the description with every other
+# inertial parameter zeroed. 2n derivations per description, once, instead of one per sample.
+
+def _part_spec(spec: RobotSpec, i: int, part: str) -> RobotSpec:
+    """The description with only link i's mass ('mass') or inertia ('inertia') left."""
+    import dataclasses
+    import hashlib
+    zero = (0.0, 0.0, 0.0)
+    links = tuple(dataclasses.replace(
+        ln, mass=ln.mass if (k == i and part == "mass") else 0.0,
+        inertia=ln.inertia if (k == i and part == "inertia") else zero,
+        inertia_products=ln.inertia_products if (k == i and part == "inertia") else zero)
+        for k, ln in enumerate(spec.links))
+    digest = hashlib.sha256(f"{spec.digest}:link {i} {part} only".encode()).hexdigest()
+    return dataclasses.replace(spec, name=f"{spec.name}-l{i}{part[0]}", links=links, payload_mass=0.0,
+                               digest=digest)
+
+
+def _scaled_sum(nominal, parts, coefs):
+    """fn(q, qd, mp) = nominal(q, qd, mp) + sum_k c_k part_k(q, qd, 0)."""
+    def fn(q, qd, mp):
+        out = np.array(nominal(q, qd, mp), dtype=float)
+        for p, c in zip(parts, coefs):
+            if c != 0.0:
+                out = out + c * np.array(p(q, qd, 0.0), dtype=float)
+        return out
+    return fn
+
+
+def perturbed_robot(robot: Robot, mass_scale=None, inertia_scale=None, friction_scale=None,
+                    payload: float | None = None) -> Robot:
+    """A copy of `robot` whose description has link i's mass times mass_scale[i], its inertia
+    (moments and products) times inertia_scale[i], joint j's friction coefficients (viscous,
+    Coulomb, static) times friction_scale[j], and the given payload. The returned Robot's spec
+    IS that perturbed description (a new digest); its model is the nominal's plus the scaled
+    link parts (see above), equal to a fresh derivation of the perturbed description."""
+    import dataclasses
+    import hashlib
+    spec, n = robot.spec, robot.n
+    a = np.ones(n) if mass_scale is None else np.asarray(mass_scale, float)
+    b = np.ones(n) if inertia_scale is None else np.asarray(inertia_scale, float)
+    f = np.ones(n) if friction_scale is None else np.asarray(friction_scale, float)
+    for nm, v in (("mass_scale", a), ("inertia_scale", b), ("friction_scale", f)):
+        if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f"{nm}: expected {n} finite scale factors >= 0, got {v.tolist()}")
+    links = tuple(dataclasses.replace(
+        ln, mass=ln.mass * a[i], inertia=tuple(x * b[i] for x in ln.inertia),
+        inertia_products=tuple(x * b[i] for x in ln.inertia_products))
+        for i, ln in enumerate(spec.links))
+    joints = tuple(dataclasses.replace(j, friction=dataclasses.replace(
+        j.friction, viscous=j.friction.viscous * f[k], coulomb=j.friction.coulomb * f[k],
+        static=j.friction.static * f[k])) for k, j in enumerate(spec.joints))
+    tag = repr((a.tolist(), b.tolist(), f.tolist()))
+    new = dataclasses.replace(spec, links=links, joints=joints,
+                              digest=hashlib.sha256(f"{spec.digest}:perturbed {tag}".encode()).hexdigest())
+    if new.digest not in _COMPILED:
+        nom = _compile(spec)
+        parts, coefs = [], []
+        for i in range(n):
+            for part, s in (("mass", a[i]), ("inertia", b[i])):
+                if s != 1.0:
+                    parts.append(_compile(_part_spec(spec, i, part)))
+                    coefs.append(s - 1.0)
+        _COMPILED[new.digest] = dataclasses.replace(
+            nom, **{fn: _scaled_sum(getattr(nom, fn), [getattr(p, fn) for p in parts], coefs)
+                    for fn in ("M", "Cbar", "g")})
+    return Robot(new, robot.payload if payload is None else payload)

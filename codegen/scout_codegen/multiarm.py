@@ -308,13 +308,21 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
                   load_task: str | None = None, Qbars=None, share: str = "old", dt: float = 1e-3,
                   gain_period: float | None = None, duration: float | None = None,
                   expansion: str = "middle", initial_errors=None,
-                  flex_reference: str = "deflection") -> MultiRun:
+                  flex_reference: str = "deflection", plants=None,
+                  measurement_noise=None) -> MultiRun:
     """m arms on one object trajectory. robots: one Robot per arm (payload: what its own model
     carries; 0 when the object is `obj`); law: a name for every arm or a list of Law objects;
     obj: a RigidObject (None: no object); bases, q0s (IK seeds), angle_offsets: per arm;
-    load_task: 'position' | 'planar' | 'full' (default: the IK task, 'full' for n >= 6)."""
+    load_task: 'position' | 'planar' | 'full' (default: the IK task, 'full' for n >= 6).
+    Model error and sensor noise (Monte-Carlo runs): plants, one Robot per arm (default: the
+    robots), is what RK4 integrates and whose actuator line bounds the input, while the plan,
+    the loads and the laws use `robots`; measurement_noise, per arm an array (steps + 1, nx) or
+    None, is added to the state the law sees at each step (the recorded state is the true one)."""
     from .simulate import ArmRun
     m = len(robots)
+    plants = list(robots) if plants is None else list(plants)
+    if len(plants) != m:
+        raise ValueError(f"plants: {len(plants)} given for {m} arms")
     bases = [r.arms[i].base for i, r in enumerate(robots)] if bases is None else bases
     q0s = [None] * m if q0s is None else q0s
     angle_offsets = [0.0] * m if angle_offsets is None else angle_offsets
@@ -352,6 +360,11 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
         laws = [HeldGain(L, every) if every > 1 else L for L in laws]
         law_name = laws[0].name
 
+    noise = [None] * m if measurement_noise is None else list(measurement_noise)
+    for i, nz in enumerate(noise):
+        if nz is not None and np.shape(nz) != (steps + 1, robots[i].nx):
+            raise ValueError(f"measurement_noise[{i}]: shape {np.shape(nz)}, expected "
+                             f"{(steps + 1, robots[i].nx)} (steps + 1, state size)")
     xs = [p.x_des[0].copy() for p in plans]
     if initial_errors is not None:
         xs = [x + np.asarray(e, float) for x, e in zip(xs, initial_errors)]
@@ -362,23 +375,24 @@ def simulate_arms(robots, traj, law="exact", structure: str = "independent", obj
     for k in range(steps + 1):
         xdes = [p.x_des[k] for p in plans]
         f6 = [None if loads is None else loads.wrench6(k, i) for i in range(m)]
+        xm = [x if nz is None else x + nz[k] for x, nz in zip(xs, noise)]    # what the law measures
         t0 = time.perf_counter()
         if uniform:
             if k % every == 0:
-                G = U.gain(xs)
+                G = U.gain(xm)
                 solves += 1
-            us = U.control(G, xs, xdes, f6)
+            us = U.control(G, xm, xdes, f6)
         else:
-            us = [L.control(x, xd, fe) for L, x, xd, fe in zip(laws, xs, xdes, f6)]
+            us = [L.control(x, xd, fe) for L, x, xd, fe in zip(laws, xm, xdes, f6)]
             solves += m if k % every == 0 else 0
         gain_s += time.perf_counter() - t0
-        for i, r in enumerate(robots):
+        for i, r in enumerate(plants):
             X[i][k] = xs[i]
             lo, hi = r.torque_bounds(r.actuator_velocity(xs[i]))
             Us[i][k], LO[i][k], HI[i][k] = us[i], lo, hi
         if k == steps:
             break
-        for i, r in enumerate(robots):
+        for i, r in enumerate(plants):
             ua = np.clip(us[i], LO[i][k], HI[i][k])
 
             def f(t, s, r=r, ua=ua, fe=f6[i]):

@@ -1,4 +1,5 @@
-"""Fixtures of the study tests: single-threaded BLAS (tiny Riccati solves), shared robot models."""
+"""Fixtures of the study tests: single-threaded BLAS (tiny Riccati solves), shared robot models,
+a local Dask cluster."""
 import pytest
 
 from scout_host.studies.runner import single_thread_blas
@@ -28,3 +29,12 @@ def scout_flex():
 def line():
     from scout_codegen.trajectory import load_trajectory
     return load_trajectory("line_traj")
+
+
+@pytest.fixture(scope="session")
+def cluster():
+    """A local Dask cluster (in-process workers) for the --scheduler path."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as c:
+        yield c

@@ -19,14 +19,6 @@ def specs():
                 duration=0.05)]
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as c:
-        yield c
-
-
 def test_dask_path_equals_the_pool_path(cluster, scout, tmp_path):
     items = specs()
     with Runner(workers=1) as r:

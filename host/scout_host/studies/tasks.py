@@ -7,6 +7,9 @@ Two ways of carrying a payload, both the study's:
                 tasks a box of dimensions object_dims with I_zz = m (b^2 + l^2) / 12) exerts
                 the wrench of its desired motion, shared by OLD (share "old", weights
                 Qbar_i = qbar_scale_i * the description's Qbar) or equally (share "equal").
+An `uncertainty` (uncertainty.Uncertainty: a seed and sigmas) makes the run one Monte-Carlo
+sample: the law measures the state with sensor noise, and the plant's parameters differ from the
+description's; None (the default) is the nominal run.
 """
 from __future__ import annotations
 
@@ -19,6 +22,8 @@ from scout_codegen.cooperative import RigidObject
 from scout_codegen.model import load_robot
 from scout_codegen.multiarm import simulate_arms
 from scout_codegen.trajectory import load_trajectory
+
+from .uncertainty import Uncertainty, plant, sensor_noise
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,7 @@ class RunSpec:
     duration: float | None = None
     flex_reference: str = "deflection"
     seed_from_initial_q: bool = False
+    uncertainty: Uncertainty | None = None
 
     def with_payload(self, kg: float) -> "RunSpec":
         return replace(self, payload=float(kg))
@@ -63,7 +69,19 @@ def run(spec: RunSpec):
     qbar = [np.asarray(base.spec.control.Qbar_diag) * (spec.qbar_scale[k] if spec.qbar_scale else 1.0)
             for k in range(m)]
     q0s = [a.initial_q for a in arms] if spec.seed_from_initial_q else None
-    return simulate_arms([robot] * m, load_trajectory(spec.traj), law=spec.law,
+    traj = load_trajectory(spec.traj)
+    plants = noise = None
+    u = spec.uncertainty
+    if u is not None:
+        u.check()
+        if spec.mode != "alone" and u.payload_sigma > 0:
+            raise ValueError("uncertainty.payload_sigma: the payload is in the arm's model only in "
+                             "mode 'alone' (in 'coop' the object is a wrench)")
+        steps = int(round((traj.duration if spec.duration is None else spec.duration) / spec.dt))
+        # streams keyed by the description's arm index: an arm draws the same alone or in coop
+        plants = [plant(robot, u, i) for i in spec.arms]
+        noise = [sensor_noise(robot, u, i, steps, spec.dt) for i in spec.arms]
+    return simulate_arms([robot] * m, traj, law=spec.law, plants=plants, measurement_noise=noise,
                          structure=spec.structure, obj=obj, bases=[a.base for a in arms], q0s=q0s,
                          angle_offsets=list(spec.angle_offsets) or None, ik_task=spec.ik_task,
                          Qbars=qbar, share=spec.share, dt=spec.dt, gain_period=spec.gain_period,
