@@ -85,9 +85,17 @@ def case_times(names) -> list[dict]:
         t = time.perf_counter()
         rc = subprocess.run([sys.executable, "-m", "scout_host.studies.cli", n, "--out",
                              str(OUT / "studies"), "--quiet"], cwd=ROOT, stdout=subprocess.DEVNULL).returncode
-        out.append({"case": n, "wall_s": time.perf_counter() - t, "exit": rc})
-        print(f"  case {n}: {out[-1]['wall_s']:.1f} s (exit {rc})", flush=True)
+        out.append({"case": n, "wall_s": time.perf_counter() - t, "exit": rc, "load_avg": _load()})
+        print(f"  case {n}: {out[-1]['wall_s']:.1f} s (exit {rc}, load {out[-1]['load_avg']})", flush=True)
     return out
+
+
+def _load() -> str:
+    """The 1/5/15-minute load averages: wall-clock figures on a shared machine need them beside."""
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
 
 
 def main(argv=None) -> int:
@@ -100,13 +108,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     single_thread_blas()
     cases = list(load_all()) if not args.cases else args.cases.split(",")
-    res = {"machine": {"cpus": os.cpu_count()}}
+    res = {"machine": {"cpus": os.cpu_count(), "load_avg_start": _load()}}
     print("law cost per step (exact SDRE vs generated laws)", flush=True)
     res["law_costs"] = (law_costs("scout3", "line_traj", ["exact", "psa0", "psa1", "psa2", "closed"])
                         + law_costs("planar3", "planar_circle", ["exact", "psa1", "psa2"], "planar"))
     print("uniform vs independent solve time by state size", flush=True)
     res["state_sizes"] = state_sizes()
     res["cases"] = [] if args.skip_cases else case_times(cases)
+    res["machine"]["load_avg_end"] = _load()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "studies.json").write_text(json.dumps(res, indent=2) + "\n")
     (OUT / "studies.md").write_text(markdown(res))
@@ -115,8 +124,11 @@ def main(argv=None) -> int:
 
 
 def markdown(res: dict) -> str:
-    L = ["# Study benchmarks", "", f"`python -m scout_host.studies.bench` on {res['machine']['cpus']} "
-         "core(s), single-threaded BLAS per process.", "",
+    mc = res["machine"]
+    L = ["# Study benchmarks", "", f"`python -m scout_host.studies.bench` on {mc['cpus']} "
+         "core(s), single-threaded BLAS per process; load average (1/5/15 min) "
+         f"{mc.get('load_avg_start', 'n/a')} at the start, {mc.get('load_avg_end', 'n/a')} at the end "
+         "(a shared machine: wall-clock figures scale with it).", "",
          "## Law cost per step: the exact SDRE against the generated laws", "",
          "| robot | law | ms per step | exact / law |", "|---|---|---|---|"]
     L += [f"| {o['robot']} | {o['law']} | {o['ms_per_step']:.3f} | {o['exact_over_law']:.1f} |"
@@ -127,8 +139,10 @@ def markdown(res: dict) -> str:
     L += [f"| {s['robot']} | {s['arms']} | {s['states']} | {s['independent_ms']:.2f} | {s['uniform_ms']:.2f} "
           f"| {s['ratio']:.2f} |" for s in res["state_sizes"]]
     if res["cases"]:
-        L += ["", "## Wall time of each case", "", "| case | wall (s) | exit |", "|---|---|---|"]
-        L += [f"| {c['case']} | {c['wall_s']:.1f} | {c['exit']} |" for c in res["cases"]]
+        L += ["", "## Wall time of each case", "", "| case | wall (s) | exit | load avg after |",
+              "|---|---|---|---|"]
+        L += [f"| {c['case']} | {c['wall_s']:.1f} | {c['exit']} | {c.get('load_avg', 'n/a')} |"
+              for c in res["cases"]]
     return "\n".join(L) + "\n"
 
 

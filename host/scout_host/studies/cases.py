@@ -27,6 +27,7 @@ def load_all() -> dict[str, Case]:
     from . import scout  # noqa: F401, I001  (each registers its cases; Scout first)
     from . import montecarlo  # noqa: F401
     from . import planar  # noqa: F401
+    from . import planar_alone  # noqa: F401
     from . import arm7  # noqa: F401
     from . import thesis  # noqa: F401
     return CASES

@@ -116,10 +116,13 @@ def _diff_note(traj, dl, dr, S) -> list[str]:
     return [f"The arms alone differ from the study's {S['left']} / {S['right']} kg by "
             f"{el:+.0f} / {er:+.0f} %. On the line the same model agrees within 0.5 %, so the model "
             "and the criterion are not the cause in general; on the circle the left arm binds at "
-            "t = 0 (joint 1 holding the outstretched arm while the path already moves at 0.5 m/s). "
-            "Starting the arms at rest instead (a velocity jump onto the path) fails far below "
-            "either number, so that is not the study's setup either; we found no reading that "
-            "gives 1.09 kg and tuned nothing to it."]
+            "t = 0 (joint 1 holding the outstretched arm while the path already moves at 0.5 m/s), "
+            "where the study's own data fix the torque: by hand 52 N m of the 94 N m available plus "
+            "19.6 N m per kg, i.e. 2.16 kg. `scout-host study planar-circle-alone` tests the other "
+            "readings (bound models, gravity sign, the object's and the circle's direction, the "
+            "gripper's orientation, the elbow branch, a start at rest, 'alone' as an extreme Qbar, "
+            "the payload counted twice): none gives 1.09 kg for the left arm together with the "
+            "right arm's 2.29 kg. We tuned nothing to it."]
 
 
 @case("planar-circle", "Planar 2 x 3-DoF, circle: DLCCs alone (1.09, 2.29 kg) and cooperating (10.2 kg)",
