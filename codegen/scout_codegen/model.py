@@ -214,7 +214,9 @@ def load_robot(name_or_path, payload: float | None = None) -> Robot:
 # the payload's. So a description with link masses scaled by a_i and inertias by b_i has the
 # model  nominal + sum_i (a_i - 1) [mass part i] + (b_i - 1) [inertia part i], exactly, where
 # each part is the one model derived (and cached) from the description with every other
-# inertial parameter zeroed. 2n derivations per description, once, instead of one per sample.
+# inertial parameter zeroed. 2n derivations per description, once, instead of one per sample;
+# per sample the sum is formed symbolically and lambdified (~0.5 s for Scout), so the plant
+# costs what the nominal model costs per call.
 
 def _part_spec(spec: RobotSpec, i: int, part: str) -> RobotSpec:
     """The description with only link i's mass ('mass') or inertia ('inertia') left."""
@@ -231,15 +233,16 @@ def _part_spec(spec: RobotSpec, i: int, part: str) -> RobotSpec:
                                digest=digest)
 
 
-def _scaled_sum(nominal, parts, coefs):
-    """fn(q, qd, mp) = nominal(q, qd, mp) + sum_k c_k part_k(q, qd, 0)."""
-    def fn(q, qd, mp):
-        out = np.array(nominal(q, qd, mp), dtype=float)
-        for p, c in zip(parts, coefs):
-            if c != 0.0:
-                out = out + c * np.array(p(q, qd, 0.0), dtype=float)
-        return out
-    return fn
+def _symbolic_sum(nominal: SymbolicModel, parts, coefs) -> SymbolicModel:
+    """nominal + sum_k c_k part_k for M, Cbar, g (kinematics unchanged); the parts carry no payload."""
+    import dataclasses
+    out = {}
+    for name in ("M", "Cbar", "g"):
+        e = getattr(nominal, name)
+        for p, c in zip(parts, coefs):        # a part's own payload term is not its to add
+            e = e + sp.Float(c) * getattr(p, name).subs(p.mp, 0)
+        out[name] = e
+    return dataclasses.replace(nominal, **out)
 
 
 def perturbed_robot(robot: Robot, mass_scale=None, inertia_scale=None, friction_scale=None,
@@ -274,9 +277,14 @@ def perturbed_robot(robot: Robot, mass_scale=None, inertia_scale=None, friction_
         for i in range(n):
             for part, s in (("mass", a[i]), ("inertia", b[i])):
                 if s != 1.0:
-                    parts.append(_compile(_part_spec(spec, i, part)))
-                    coefs.append(s - 1.0)
-        _COMPILED[new.digest] = dataclasses.replace(
-            nom, **{fn: _scaled_sum(getattr(nom, fn), [getattr(p, fn) for p in parts], coefs)
-                    for fn in ("M", "Cbar", "g")})
+                    parts.append(_compile(_part_spec(spec, i, part)).sym)
+                    coefs.append(float(s - 1.0))
+        if not parts:                   # the description's own inertial parameters: its model
+            _COMPILED[new.digest] = nom
+        else:
+            sym = _symbolic_sum(nom.sym, parts, coefs)
+            ns = dict(vars(np))
+            ns["numpy"] = np
+            exec(compile(_numeric_source(sym), f"<perturbed {spec.name}>", "exec"), ns)
+            _COMPILED[new.digest] = _Compiled(sym=sym, **{name: ns[name] for name in _FUNCS})
     return Robot(new, robot.payload if payload is None else payload)

@@ -47,7 +47,8 @@ def test_cli_list_and_unknown_study(capsys):
     assert main(["list"]) == 0
     names = capsys.readouterr().out
     for n in ("scout-alone", "scout-coop", "scout-coop-dlcc", "scout-flex", "planar-circle", "planar-line",
-              "arm7-helix", "optimal-sdc", "thesis-tendon", "thesis-flexjoint", "thesis-backstepping"):
+              "arm7-helix", "optimal-sdc", "thesis-tendon", "thesis-flexjoint", "thesis-backstepping",
+              "scout-montecarlo", "planar-circle-alone"):
         assert n in names
     assert main(["no-such-case"]) == 2
     assert "unknown study" in capsys.readouterr().err

@@ -40,7 +40,7 @@ def _rms_deviation(run, nominal) -> tuple[float, float]:
     return float(np.sqrt(np.mean((a.q - b.q) ** 2))), float(np.sqrt(np.mean((a.u - b.u) ** 2)))
 
 
-def montecarlo(ctx, n: int = 40, dlcc_seeds: int = 6, duration: float | None = None,
+def montecarlo(ctx, n: int = 50, dlcc_seeds: int = 8, duration: float | None = None,
                tol: float = 2e-3) -> CaseResult:
     groups = {"parameter error": dict(params=True), "sensor noise": dict(noise=1.0),
               "both": dict(noise=1.0, params=True)}
