@@ -140,9 +140,13 @@ def montecarlo(ctx, n: int = 50, dlcc_seeds: int = 8, duration: float | None = N
         f"link inertia, {PARAMS['friction_sigma']:.0%} on each joint's friction coefficients, "
         f"{PARAMS['payload_sigma']:.0%} on the payload (clipped at 3 sigma). Chosen, not from the study.",
         "What the noise rows show: with Q = 100, R = 0.01 the position gain is sqrt(q/r) = 100 N m/rad, "
-        "so the full description noise puts ~0.13 N m RMS of noise on the commanded torque: the strict "
-        "criterion (no command outside its bound at any 1 ms step) then fails with little or no "
-        "payload. The study's DLCC is a noise-free number.",
+        "so angle noise reaches the commanded torque almost undamped (the linear-response rows give "
+        "the RMS input noise per unit noise scale, at x1 about 0.13 N m). The strict criterion (no "
+        "command outside its bound at any 1 ms step) then fails at the study's payload with the "
+        "description's full noise, and the DLCC falls roughly in proportion to the noise level "
+        "(rows 'DLCC shift'). The study's DLCC is a noise-free number. Parameter error of this size "
+        "moves the DLCC both ways by a few percent, and about half the plants pass at a payload "
+        "equal to the nominal DLCC, as expected.",
         "Linear response (a check of the noise path): for a fixed seed the injected noise scales "
         "with its sigma, so the input's deviation from the nominal run does too (to a fraction of a "
         "percent). The joints' deviation is linear only to a few percent: the plant's Coulomb "
