@@ -165,12 +165,17 @@ def _plot(per, srch, named, nom, dlcc_seeds, path) -> None:
     from .report import _plt
     plt = _plt()
     fig, ax = plt.subplots(1, 3, figsize=(14, 4))
-    for k, (g, res) in enumerate(per.items()):
-        ok = [r for r in res if r is not None]
-        ax[0].hist([r["peak_error_mm"][0] for r in ok], bins=15, alpha=0.5, color=f"C{k}", label=g)
-        ax[1].hist([r["peak_input_norm"][0] for r in ok], bins=15, alpha=0.5, color=f"C{k}", label=g)
-    ax[0].set(xlabel="peak end-effector error (mm)", ylabel="runs", title=f"at {PAYLOAD} kg")
-    ax[1].set(xlabel="peak input norm (N m)", ylabel="runs", title=f"at {PAYLOAD} kg")
+    ok = {g: [r for r in res if r is not None] for g, res in per.items()}
+    for a, key, label in ((ax[0], "peak_error_mm", "peak end-effector error (mm)"),
+                          (ax[1], "peak_input_norm", "peak input norm (N m)")):
+        vals = {g: [r[key][0] for r in rs] for g, rs in ok.items()}
+        allv = [v for vs in vals.values() for v in vs if v > 0]
+        if allv:        # log bins: a failing run loses the load, its error is orders larger
+            bins = np.logspace(np.log10(min(allv)), np.log10(max(allv)), 30)
+            for k, (g, vs) in enumerate(vals.items()):
+                a.hist(vs, bins=bins, histtype="step", lw=1.5, color=f"C{k}", label=g)
+            a.set_xscale("log")
+        a.set(xlabel=label, ylabel="runs", title=f"at {PAYLOAD} kg")
     labels = ["params"] + [f"noise x{lv:g}" for lv in NOISE_LEVELS]
     for k, lab in enumerate(labels):
         vals = [srch[f"{lab} seed {s}"]["dlcc_kg"] for s in range(dlcc_seeds)]
