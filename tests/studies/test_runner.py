@@ -19,14 +19,6 @@ def specs():
                 duration=0.05)]
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as c:
-        yield c
-
-
 def test_dask_path_equals_the_pool_path(cluster, scout, tmp_path):
     items = specs()
     with Runner(workers=1) as r:
@@ -55,7 +47,8 @@ def test_cli_list_and_unknown_study(capsys):
     assert main(["list"]) == 0
     names = capsys.readouterr().out
     for n in ("scout-alone", "scout-coop", "scout-coop-dlcc", "scout-flex", "planar-circle", "planar-line",
-              "arm7-helix", "optimal-sdc", "thesis-tendon", "thesis-flexjoint", "thesis-backstepping"):
+              "arm7-helix", "optimal-sdc", "thesis-tendon", "thesis-flexjoint", "thesis-backstepping",
+              "scout-montecarlo", "planar-circle-alone"):
         assert n in names
     assert main(["no-such-case"]) == 2
     assert "unknown study" in capsys.readouterr().err
