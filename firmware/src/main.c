@@ -5,6 +5,12 @@
 #include "core/app.h"      /* app_* */
 #include "core/hal.h"      /* hal_millis */
 
+/* Received bytes parsed per main-loop pass at most (~250 cycles each). The loop comes round
+   again at once while bytes wait, so the link is still drained faster than 115200 baud fills
+   the 128-byte ring (11.5 B/ms); the ring must hold what arrives during the longest pass plus
+   a held frame's signature check (~7 ms, ~80 B: firmware/README.md). */
+#define RX_BYTES_PER_PASS 32u
+
 int main(void)
 {
     uint32_t polled = 0;
@@ -25,12 +31,15 @@ int main(void)
     set_sleep_mode(SLEEP_MODE_IDLE);
     for (;;) {
         int16_t c;
-        uint8_t got = 0;
+        uint8_t got = 0, n;
         uint32_t now;
         watchdog_kick();
-        while (app_rx_ready() && (c = uart_getc()) >= 0) {
-            app_rx_byte((uint8_t)c);
+        /* A bounded share of the received bytes per pass (the UART ring keeps the rest), and
+           at most one frame acted on, so that a burst cannot delay a control update. */
+        for (n = 0; n < RX_BYTES_PER_PASS && app_rx_ready() && (c = uart_getc()) >= 0; n++) {
             got = 1;
+            if (app_rx_byte((uint8_t)c))
+                break;
         }
         if (app_control_due())
             app_control_update();

@@ -39,6 +39,10 @@ FAIL_PEAK = 0.040
 FAIL_FINAL = 0.020
 STUDY_PEAK = {"one": 0.014, "both": 0.020}       # m, experiment.md
 ACT_MODES = {"speed": 0, "stiffness": 1}
+# The study's control period (experiment.md: 20 Hz). The firmware's default is 5 ms (200 Hz):
+# run_line sets this one explicitly so the study's experiment stays reproducible; a caller's
+# params (e.g. {"CTRL_PERIOD_MS": 5}) override it.
+STUDY_PERIOD_MS = 50
 
 _ROBOTS: dict = {}
 
@@ -182,7 +186,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
             port = PtyPort(run.port, clock=run.now if clock == "sim" else time.monotonic)
         cl = HostClient(port, mav)
         cl.connect(3.0)
-        want = {"ACT_MODE": ACT_MODES[act_mode]}
+        want = {"CTRL_PERIOD_MS": STUDY_PERIOD_MS, "ACT_MODE": ACT_MODES[act_mode]}
         want.update(params or {})
         cl.set_params(want)
         cl.upload(items, traj_id=7)

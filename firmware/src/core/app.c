@@ -34,10 +34,11 @@ enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY
 #define TELEM_RESERVE 48u /* transmit room kept free of telemetry for requests and acks */
 #define REBOOT_DELAY_MS 50u /* lets the ACK leave before the watchdog reset */
 #define REBOOT_WAIT_MS 1000u /* longest wait for EEPROM records to be written before it */
-/* A signature check (about 9.1 ms) starts only when the next control update is due later than
-   this, so that it never delays one; after SIG_WAIT_MAX_MS it starts anyway (a control period
-   too short to leave room must not lock signed commands out). */
-#define SIG_SLACK_MS 12
+/* A signature check goes in steps of at most one SHA-256 compression (~1.8 ms at 16 MHz, 2 or 3
+   steps per frame). A step starts only when the next control update is due SIG_STEP_SLACK_MS
+   or more from now, so it ends before that update is due; after SIG_WAIT_MAX_MS a step runs
+   anyway (a control period under 4 ms leaves no room: signed commands must not be locked out). */
+#define SIG_STEP_SLACK_MS 3
 #define SIG_WAIT_MAX_MS 100u
 
 static struct {
@@ -476,12 +477,15 @@ static void dispatch(const link_event_t *ev)
     }
 }
 
-/* The frame held for its signature check: check it and act on it. */
-static void verify_pending(void)
+/* One step of the held frame's signature check; at the verdict, act on the frame. Returns 1
+   while the check goes on. */
+static uint8_t verify_step(void)
 {
     link_event_t ev;
-    if (link_verify(&ev) == LINK_EVENT)
-        dispatch(&ev);
+    if (link_verify(&ev) != LINK_EVENT)
+        return link_pending();
+    dispatch(&ev);
+    return 0;
 }
 
 uint8_t app_rx_ready(void)
@@ -489,17 +493,18 @@ uint8_t app_rx_ready(void)
     return !link_pending();
 }
 
-void app_rx_byte(uint8_t c)
+uint8_t app_rx_byte(uint8_t c)
 {
     link_event_t ev;
     uint8_t r;
-    if (link_pending())
-        verify_pending(); /* bytes pushed regardless: the held frame goes first, in order */
+    while (verify_step()) /* bytes pushed regardless: the held frame goes first, in order */
+        ;
     r = link_rx_byte(c, &ev);
     if (r == LINK_EVENT)
         dispatch(&ev);
     else if (r == LINK_VERIFY)
         app.verify_since = (uint16_t)hal_millis(); /* checked by app_poll when there is room */
+    return r != LINK_NONE;
 }
 
 /* ---- the control update ---- */
@@ -624,10 +629,10 @@ void app_poll(void)
         hal_adc_start();
 
     if (link_pending() &&
-        (app.state == ST_BOOT || (int32_t)(app.next_due - now) > SIG_SLACK_MS ||
+        (app.state == ST_BOOT || (int32_t)(app.next_due - now) >= SIG_STEP_SLACK_MS ||
          (uint16_t)((uint16_t)now - app.verify_since) >= SIG_WAIT_MAX_MS)) {
-        verify_pending();
-        now = hal_millis(); /* the check took ~9 ms: a heartbeat it took is newer than now was */
+        verify_step();
+        now = hal_millis(); /* a step takes ~2 ms: a heartbeat it took is newer than now was */
     }
 
     upload_poll(&app.up, now, &out);

@@ -16,9 +16,11 @@ enum { ST_BOOT = 0, ST_DETACHED, ST_IDLE, ST_RUNNING, ST_HOLD, ST_DONE };
 void app_init(uint8_t reset_cause); /* = app_init_early + app_init_late */
 void app_init_early(uint8_t reset_cause); /* state, warm resume of the servo pulses */
 void app_init_late(void);                 /* parameters, link, control */
-void app_rx_byte(uint8_t c);      /* one byte from the UART */
-/* 0 while a received frame awaits its signature check (done by app_poll when the control
-   schedule leaves room): the main loop then leaves further bytes in the UART buffer.
+/* One byte from the UART; returns 1 when it completed a frame for us (acted on, or held for its
+   signature check), so that the main loop can end its pass there. */
+uint8_t app_rx_byte(uint8_t c);
+/* 0 while a received frame awaits its signature check (done in steps by app_poll when the
+   control schedule leaves room): the main loop then leaves further bytes in the UART buffer.
    app_rx_byte still works meanwhile (it checks the held frame first). */
 uint8_t app_rx_ready(void);
 uint8_t app_control_due(void);    /* the next control update's time has come */

@@ -27,7 +27,8 @@ static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (aut
 static mavlink_status_t mav_status;
 static mavlink_message_t rxmsg; /* the only message buffer */
 static uint8_t tx_drop;
-static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify */
+static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify: HELD, CHECKING */
+enum { HELD = 1, CHECKING = 2 }; /* its signature check not begun / under way (in steps) */
 
 link_stats_t link_stats;
 
@@ -240,7 +241,7 @@ uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
         link_stats.rx_unsigned++;
         return LINK_EVENT;
     }
-    pending = 1;
+    pending = HELD;
     return LINK_VERIFY;
 }
 
@@ -251,34 +252,46 @@ uint8_t link_pending(void)
 
 uint8_t link_verify(link_event_t *ev)
 {
-    uint8_t hdr[SIGN_HEADER_LEN]; /* the header as it was on the wire */
     uint32_t c0;
+    uint8_t auth;
     if (!pending) {
         ev->kind = 0;
         return LINK_NONE;
     }
-    pending = 0;
-    decode(ev); /* it was for us when held */
-    hdr[0] = rxmsg.magic;
-    hdr[1] = rxmsg.len;
-    hdr[2] = rxmsg.incompat_flags;
-    hdr[3] = rxmsg.compat_flags;
-    hdr[4] = rxmsg.seq;
-    hdr[5] = rxmsg.sysid;
-    hdr[6] = rxmsg.compid;
-    hdr[7] = (uint8_t)(rxmsg.msgid & 0xFFu);
-    hdr[8] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
-    hdr[9] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
     hal_marker_sig(1);
     c0 = hal_cycles();
-    ev->auth = sign_check(hdr, (const uint8_t *)_MAV_PAYLOAD(&rxmsg), rxmsg.len, rxmsg.ck,
-                          rxmsg.signature, rxmsg.sysid, rxmsg.compid,
-                          save_timestamp_after(rxmsg.msgid));
-    link_stats.sig_cycles = hal_cycles() - c0;
+    if (pending == HELD) {
+        uint8_t hdr[SIGN_HEADER_LEN]; /* the header as it was on the wire */
+        hdr[0] = rxmsg.magic;
+        hdr[1] = rxmsg.len;
+        hdr[2] = rxmsg.incompat_flags;
+        hdr[3] = rxmsg.compat_flags;
+        hdr[4] = rxmsg.seq;
+        hdr[5] = rxmsg.sysid;
+        hdr[6] = rxmsg.compid;
+        hdr[7] = (uint8_t)(rxmsg.msgid & 0xFFu);
+        hdr[8] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
+        hdr[9] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
+        link_stats.sig_cycles = 0;
+        pending = CHECKING;
+        auth = sign_check_begin(hdr, (const uint8_t *)_MAV_PAYLOAD(&rxmsg), rxmsg.len, rxmsg.ck,
+                                rxmsg.signature, rxmsg.sysid, rxmsg.compid,
+                                save_timestamp_after(rxmsg.msgid));
+        if (auth == AUTH_PENDING)
+            auth = sign_check_step();
+    } else {
+        auth = sign_check_step();
+    }
+    link_stats.sig_cycles += hal_cycles() - c0;
     hal_marker_sig(0);
-    if (ev->auth == AUTH_BAD)
+    if (auth == AUTH_PENDING)
+        return LINK_NONE;
+    pending = 0;
+    decode(ev); /* it was for us when held */
+    ev->auth = auth;
+    if (auth == AUTH_BAD)
         link_stats.rx_bad_sig++;
-    else if (ev->auth == AUTH_REPLAY)
+    else if (auth == AUTH_REPLAY)
         link_stats.rx_replay++;
     return LINK_EVENT;
 }

@@ -46,7 +46,7 @@ typedef struct {
     uint16_t rx_unsigned; /* protected frames without a signature while a key is provisioned */
     uint16_t rx_bad_sig;  /* protected frames whose signature does not match */
     uint16_t rx_replay;   /* signed frames with a stale timestamp */
-    uint32_t sig_cycles;  /* cost of the last signature check */
+    uint32_t sig_cycles;  /* cost of the last signature check (its steps added up) */
 } link_stats_t;
 
 extern link_stats_t link_stats;
@@ -58,7 +58,9 @@ void link_set_sysid(uint8_t sysid);
    provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING
    need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev);
-/* Check the held frame's signature (SHA-256, marker PA2) and fill ev; returns LINK_EVENT. */
+/* One step of the held frame's signature check (at most one SHA-256 compression, ~29k cycles,
+   marker PA2 high meanwhile): LINK_NONE while the check goes on (2 or 3 steps), LINK_EVENT with
+   ev filled at the verdict. */
 uint8_t link_verify(link_event_t *ev);
 uint8_t link_pending(void); /* a frame awaits link_verify */
 

@@ -21,7 +21,7 @@ typedef struct {
 
 static const param_def_t CORE_FLASH general_defs[P_GENERAL_COUNT] = {
     {"SYSID_THISMAV", 1, 254, 1, F_INT},
-    {"CTRL_PERIOD_MS", 1, 1000, 50, F_INT},
+    {"CTRL_PERIOD_MS", 1, 1000, 5, F_INT}, /* 200 Hz; the study ran at 50 */
     {"TELEM_RATE_HZ", 0, 50, 20, F_INT},
     {"HB_TIMEOUT_MS", 100, 60000, 500, F_INT},
     {"ACT_MODE", 0, 1, 0, F_INT},
@@ -190,14 +190,6 @@ static uint8_t record_byte(const float v[P_COUNT], uint16_t i, uint16_t crc)
     return i == 4u + 4u * P_COUNT ? (uint8_t)(crc & 0xFFu) : (uint8_t)(crc >> 8);
 }
 
-static uint16_t record_crc(const float v[P_COUNT])
-{
-    uint16_t crc = CRC16_INIT, i;
-    for (i = 0; i < 4u + 4u * P_COUNT; i++)
-        crc = crc16_byte(crc, record_byte(v, i, 0));
-    return crc;
-}
-
 uint8_t params_load(float v[P_COUNT])
 {
     float tmp[P_COUNT];
@@ -226,33 +218,39 @@ uint8_t params_load(float v[P_COUNT])
     return PS_LOADED;
 }
 
-static uint16_t save_pos = PARAM_RECORD_LEN; /* == PARAM_RECORD_LEN: idle */
+/* Record bytes summed, compared or checked per params_save_poll at most (~130 cycles each on
+   the AVR): the whole record (286 B, ~40k cycles) in one call would delay a control update. */
+#define PARAM_BYTES_PER_POLL 32u
+
+static uint16_t crc_pos, save_pos, verify_pos; /* progress of the three phases of a save */
 static uint16_t save_crc;
-static uint8_t save_passes; /* write passes left; each ends with a read-back check */
+static uint8_t save_passes; /* write passes left; each ends with a read-back check; 0 = idle */
 
 void params_save_begin(const float v[P_COUNT])
 {
-    save_crc = record_crc(v);
-    save_pos = 0;
+    (void)v; /* snapshot taken by the polls: a change restarts the save (begin again) */
+    save_crc = CRC16_INIT;
+    crc_pos = save_pos = verify_pos = 0;
     save_passes = 3;
 }
 
-/* The whole record reads back as intended (a write can fail, e.g. on low supply). */
-static uint8_t record_verified(const float v[P_COUNT])
-{
-    uint16_t i;
-    for (i = 0; i < PARAM_RECORD_LEN; i++)
-        if (hal_eeprom_read_byte((uint16_t)(PARAM_EEPROM_BASE + i)) != record_byte(v, i, save_crc))
-            return 0;
-    return 1;
-}
-
+/* A save in chunks: the CRC of the values, then the bytes that differ written one per call
+   (EEPROM writes take ~3.4 ms each), then the whole record read back; what did not stick
+   (a write can fail, e.g. on low supply) is rewritten, at most 3 passes. */
 uint8_t params_save_poll(const float v[P_COUNT])
 {
+    uint8_t budget = PARAM_BYTES_PER_POLL;
+    if (save_passes == 0)
+        return 0;
+    while (crc_pos < PARAM_RECORD_LEN - 2u) {
+        if (!budget--)
+            return 1;
+        save_crc = crc16_byte(save_crc, record_byte(v, crc_pos++, 0));
+    }
     while (save_pos < PARAM_RECORD_LEN) {
         uint16_t addr = (uint16_t)(PARAM_EEPROM_BASE + save_pos);
         uint8_t b = record_byte(v, save_pos, save_crc);
-        if (!hal_eeprom_ready())
+        if (!hal_eeprom_ready() || !budget--)
             return 1; /* a read now would wait for the write in progress */
         if (hal_eeprom_read_byte(addr) == b) {
             save_pos++; /* unchanged bytes cost no write (EEPROM wear) */
@@ -262,14 +260,20 @@ uint8_t params_save_poll(const float v[P_COUNT])
         save_pos++;
         return 1;
     }
-    if (save_passes == 0)
-        return 0;
     if (!hal_eeprom_ready())
         return 1;
-    if (record_verified(v) || --save_passes == 0) {
+    while (verify_pos < PARAM_RECORD_LEN) {
+        if (!budget--)
+            return 1;
+        if (hal_eeprom_read_byte((uint16_t)(PARAM_EEPROM_BASE + verify_pos)) !=
+            record_byte(v, verify_pos, save_crc))
+            break;
+        verify_pos++;
+    }
+    if (verify_pos == PARAM_RECORD_LEN || --save_passes == 0) {
         save_passes = 0;
         return 0;
     }
-    save_pos = 0; /* rewrite what did not stick */
+    save_pos = verify_pos = 0; /* rewrite what did not stick */
     return 1;
 }

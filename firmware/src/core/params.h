@@ -47,9 +47,11 @@ uint8_t params_valid(const float v[P_COUNT]);
 
 /* EEPROM record: 'S' 'C' version count, count float32 LE, CRC-16/MCRF4XX LE of all before. */
 uint8_t params_load(float v[P_COUNT]); /* reads the record through the HAL; PS_* result */
-/* Non-blocking save: begin() snapshots the CRC, poll() writes at most one changed byte per call
-   (EEPROM writes take ~3.4 ms each), then reads the record back and rewrites what did not stick
-   (at most 3 passes). Returns 1 while a save is in progress. */
+/* Non-blocking save, bounded work per call: begin() (re)starts it; poll() sums the CRC, writes
+   at most one changed byte per call (EEPROM writes take ~3.4 ms each), then reads the record
+   back and rewrites what did not stick (at most 3 passes), each phase PARAM_BYTES_PER_POLL bytes
+   per call at most. v must be the same array throughout (a change calls begin() again).
+   Returns 1 while a save is in progress. */
 void params_save_begin(const float v[P_COUNT]);
 uint8_t params_save_poll(const float v[P_COUNT]);
 

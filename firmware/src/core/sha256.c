@@ -1,4 +1,5 @@
-/* SHA-256 (FIPS 180-4), compact: 100-byte context, round constants in flash, no allocation. */
+/* SHA-256 (FIPS 180-4), compact: 101-byte context, round constants in flash, no allocation;
+   resumable one compression at a time (sha256_absorb, sha256_final_step). */
 #include <string.h> /* memcpy */
 #include "sha256.h" /* declarations */
 #include "hal.h"    /* CORE_FLASH, hal_flash_read */
@@ -83,29 +84,48 @@ void sha256_init(sha256_t *s)
 {
     hal_flash_read(s->h, H0, sizeof s->h);
     s->len = 0;
+    s->fin = 0;
+}
+
+uint16_t sha256_absorb(sha256_t *s, const void *data, uint16_t n)
+{
+    const uint8_t *p = (const uint8_t *)data;
+    uint16_t k = 0;
+    while (k < n) {
+        s->blk.b[s->len & 63u] = p[k++];
+        if ((++s->len & 63u) == 0) {
+            compress(s);
+            break;
+        }
+    }
+    return k;
 }
 
 void sha256_update(sha256_t *s, const void *data, uint16_t n)
 {
     const uint8_t *p = (const uint8_t *)data;
-    while (n--) {
-        s->blk.b[s->len & 63u] = *p++;
-        if ((++s->len & 63u) == 0)
-            compress(s);
+    while (n) {
+        uint16_t k = sha256_absorb(s, p, n);
+        p += k;
+        n = (uint16_t)(n - k);
     }
 }
 
-void sha256_final(sha256_t *s, uint8_t *out, uint8_t n)
+uint8_t sha256_final_step(sha256_t *s, uint8_t *out, uint8_t n)
 {
     uint32_t bits_hi = s->len >> 29, bits_lo = s->len << 3;
-    uint8_t i = (uint8_t)(s->len & 63u);
+    uint8_t i = 0;
 
-    s->blk.b[i++] = 0x80;
-    if (i > 56u) {
-        while (i < 64u)
-            s->blk.b[i++] = 0;
-        compress(s);
-        i = 0;
+    if (!s->fin) {
+        i = (uint8_t)(s->len & 63u);
+        s->blk.b[i++] = 0x80;
+        if (i > 56u) { /* no room for the length: this block is padding only */
+            while (i < 64u)
+                s->blk.b[i++] = 0;
+            compress(s);
+            s->fin = 1;
+            return 0;
+        }
     }
     while (i < 56u)
         s->blk.b[i++] = 0;
@@ -116,4 +136,11 @@ void sha256_final(sha256_t *s, uint8_t *out, uint8_t n)
     compress(s);
     for (i = 0; i < n && i < 32u; i++)
         out[i] = (uint8_t)(s->h[i >> 2] >> (24 - 8 * (i & 3u)));
+    return 1;
+}
+
+void sha256_final(sha256_t *s, uint8_t *out, uint8_t n)
+{
+    while (!sha256_final_step(s, out, n))
+        ;
 }

@@ -28,6 +28,14 @@ static struct {
     uint16_t crc;                             /* of the record being written */
 } sg;
 
+/* The check in progress (sign_check_begin .. the verdict of sign_check_step). Static: it lives
+   across loop passes, so the hash state cannot be on the stack. */
+static struct {
+    sha256_t h; /* over key + header (taken by begin) + payload + CRC + link id + timestamp */
+    const uint8_t *payload, *ck, *sig;
+    uint8_t len, idx, sys, comp, urgent; /* idx: stream entry, SIGN_STREAMS = a new stream */
+} chk;
+
 static uint64_t le48(const uint8_t *p)
 {
     uint64_t v = 0;
@@ -157,11 +165,11 @@ uint64_t sign_timestamp(void)
     return sg.ts_hi;
 }
 
-uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, const uint8_t *ck,
-                   const uint8_t *sig, uint8_t sysid, uint8_t compid, uint8_t urgent)
+uint8_t sign_check_begin(const uint8_t *header, const uint8_t *payload, uint8_t len,
+                         const uint8_t *ck, const uint8_t *sig, uint8_t sysid, uint8_t compid,
+                         uint8_t urgent)
 {
-    sha256_t h; /* on the stack: 100 B only while a frame is checked */
-    uint8_t mac[6], i, diff = 0, idx = SIGN_STREAMS;
+    uint8_t i, idx = SIGN_STREAMS;
     uint64_t ts = le48(sig + 1);
 
     if (sg.state != SIGN_ON)
@@ -177,33 +185,81 @@ uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, c
                            : ts <= sg.ts_saved || ts + SIGN_NEW_STREAM_WINDOW < sg.ts_hi)
         return AUTH_REPLAY;
 
-    sha256_init(&h); /* sha256_48(secret_key + header + payload + CRC + link id + timestamp) */
-    sha256_update(&h, sg.key, SIGN_KEY_LEN);
-    sha256_update(&h, header, SIGN_HEADER_LEN);
-    sha256_update(&h, payload, len);
-    sha256_update(&h, ck, 2);
-    sha256_update(&h, sig, 7);
-    sha256_final(&h, mac, sizeof mac);
+    sha256_init(&chk.h); /* sha256_48(secret_key + header + payload + CRC + link id + timestamp) */
+    sha256_update(&chk.h, sg.key, SIGN_KEY_LEN); /* 42 bytes: less than a block, no compression */
+    sha256_update(&chk.h, header, SIGN_HEADER_LEN);
+    chk.payload = payload;
+    chk.ck = ck;
+    chk.sig = sig;
+    chk.len = len;
+    chk.idx = idx;
+    chk.sys = sysid;
+    chk.comp = compid;
+    chk.urgent = urgent;
+    return AUTH_PENDING;
+}
+
+/* Bytes of the hashed message after the header: payload, CRC (2), link id + timestamp (7). */
+static uint8_t absorb_tail(void)
+{
+    uint8_t pos = (uint8_t)(chk.h.len - (SIGN_KEY_LEN + SIGN_HEADER_LEN)), n;
+    const uint8_t *p;
+    if (pos < chk.len) {
+        p = chk.payload + pos;
+        n = (uint8_t)(chk.len - pos);
+    } else if (pos < chk.len + 2u) {
+        p = chk.ck + (pos - chk.len);
+        n = (uint8_t)(chk.len + 2u - pos);
+    } else {
+        p = chk.sig + (pos - chk.len - 2u);
+        n = (uint8_t)(chk.len + 9u - pos);
+    }
+    return (uint8_t)sha256_absorb(&chk.h, p, n);
+}
+
+uint8_t sign_check_step(void)
+{
+    uint8_t mac[6], i, diff = 0, idx = chk.idx;
+    uint64_t ts;
+
+    if (sg.state != SIGN_ON) /* the key changed meanwhile: the check cannot complete */
+        return AUTH_BAD;
+    while (chk.h.len < SIGN_KEY_LEN + SIGN_HEADER_LEN + chk.len + 9u)
+        if (absorb_tail() && (chk.h.len & 63u) == 0)
+            return AUTH_PENDING; /* a block was compressed: the rest in the next pass */
+    if (!sha256_final_step(&chk.h, mac, sizeof mac))
+        return AUTH_PENDING;
     for (i = 0; i < sizeof mac; i++)
-        diff |= (uint8_t)(mac[i] ^ sig[7u + i]); /* no early exit */
+        diff |= (uint8_t)(mac[i] ^ chk.sig[7u + i]); /* no early exit */
     if (diff)
         return AUTH_BAD;
 
+    /* link.c holds one frame at a time: no other check moved the streams since begin */
+    ts = le48(chk.sig + 1);
     if (idx == SIGN_STREAMS) { /* a new stream replaces an unused or the stalest entry */
         idx = 0;
         for (i = 1; i < SIGN_STREAMS; i++)
             if (le48(sg.st[i].ts) < le48(sg.st[idx].ts))
                 idx = i;
-        sg.st[idx].sys = sysid;
-        sg.st[idx].comp = compid;
-        sg.st[idx].link = sig[0];
+        sg.st[idx].sys = chk.sys;
+        sg.st[idx].comp = chk.comp;
+        sg.st[idx].link = chk.sig[0];
     }
-    memcpy(sg.st[idx].ts, sig + 1, 6);
+    memcpy(sg.st[idx].ts, chk.sig + 1, 6);
     if (ts > sg.ts_hi)
         sg.ts_hi = ts;
-    if (urgent)
+    if (chk.urgent)
         sg.want |= WANT_TS;
     return AUTH_OK;
+}
+
+uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, const uint8_t *ck,
+                   const uint8_t *sig, uint8_t sysid, uint8_t compid, uint8_t urgent)
+{
+    uint8_t r = sign_check_begin(header, payload, len, ck, sig, sysid, compid, urgent);
+    while (r == AUTH_PENDING)
+        r = sign_check_step();
+    return r;
 }
 
 void sign_setup(const uint8_t key[SIGN_KEY_LEN], uint64_t initial_timestamp)

@@ -13,7 +13,8 @@ enum {
     AUTH_OK = 1,       /* valid signature, fresh timestamp: taken */
     AUTH_UNSIGNED = 2, /* a key is provisioned and the frame carries no signature: refused */
     AUTH_BAD = 3,      /* signature does not match the key (or the key record is unreadable) */
-    AUTH_REPLAY = 4    /* timestamp not newer than the stream's last, or older than allowed */
+    AUTH_REPLAY = 4,   /* timestamp not newer than the stream's last, or older than allowed */
+    AUTH_PENDING = 5   /* sign_check_begin / _step: no verdict yet, call sign_check_step again */
 };
 
 #define SIGN_KEY_LEN 32u
@@ -41,6 +42,16 @@ uint64_t sign_timestamp(void); /* highest accepted timestamp (10 us units since 
    advances; urgent = 1 asks for the timestamp to be saved now (commands that act). */
 uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, const uint8_t *ck,
                    const uint8_t *sig, uint8_t sysid, uint8_t compid, uint8_t urgent);
+/* The same check spread over loop passes, so that it never delays a control update:
+   sign_check_begin applies the timestamp rules and starts the hash (no compression); on
+   AUTH_PENDING, sign_check_step does at most one SHA-256 compression per call (~29k cycles)
+   until it returns the verdict (2 or 3 calls for our messages). payload, ck and sig must stay
+   in place until then (link.c holds the frame); the header is taken at once. One check at a
+   time: a new begin abandons the one in progress. */
+uint8_t sign_check_begin(const uint8_t *header, const uint8_t *payload, uint8_t len,
+                         const uint8_t *ck, const uint8_t *sig, uint8_t sysid, uint8_t compid,
+                         uint8_t urgent);
+uint8_t sign_check_step(void);
 
 /* SETUP_SIGNING: a new key (all zero = signing off) and the host's first timestamp (frames
    from initial_timestamp on are newer than the saved one). Takes effect at once; the records
