@@ -145,13 +145,15 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
              stop_heartbeats_at: float | None = None, reset_at: float | None = None,
              reset_kind: str = "watchdog", reset_phase_us: int = 5000, after_start=None, fail_peak: float = FAIL_PEAK,
              fail_final: float = FAIL_FINAL, keep: bool = True, uart: str = "stream",
-             pace: float | None = None, clock: str = "sim", on_reply=None, **sim_kw) -> Result:
+             pace: float | None = None, clock: str = "sim", on_reply=None, on_connect=None,
+             **sim_kw) -> Result:
     """One line_traj run (case "one": left arm alone, payload at its end effector; "both": both
     arms holding one object of mass `payload`). stop_heartbeats_at / reset_at: seconds after
     START (link loss; a reset of kind `reset_kind` at that instant). uart="pty" drives the same
     script through the pseudo-terminal: the simulator in its thread, the client on the pty with
     clock="sim" (its timeouts and heartbeats on simulated time, any pace; default flat out) or
-    clock="wall" (a real host's wall clock; pace default 1)."""
+    clock="wall" (a real host's wall clock; pace default 1). on_connect(client): called once the
+    firmware answered, before the parameters are set (e.g. to provision a signing key)."""
     elf = elf or DEFAULT_ELF
     robot = robot_of("scout3_flex" if flexible else "scout3")
     arms = ("left",) if case == "one" else "both"
@@ -186,6 +188,8 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
             port = PtyPort(run.port, clock=run.now if clock == "sim" else time.monotonic)
         cl = HostClient(port, mav)
         cl.connect(3.0)
+        if on_connect:
+            on_connect(cl)
         want = {"CTRL_PERIOD_MS": STUDY_PERIOD_MS, "ACT_MODE": ACT_MODES[act_mode]}
         want.update(params or {})
         cl.set_params(want)

@@ -47,3 +47,14 @@ def scout_elf() -> Path:
     elf = REPO / "build" / "hil" / "fw" / "firmware" / "scout.elf"
     assert elf.exists()
     return elf
+
+
+@pytest.fixture(scope="session")
+def elf_200hz() -> Path:
+    """The product firmware: the default law (psa1g40q, fixed point) and the default 200 Hz
+    control period, built into build/hil/fw-200hz."""
+    proc = subprocess.run(["make", "-s", "firmware", "LAW=psa1g40q", "BUILD=build/hil/fw-200hz"],
+                          cwd=REPO, capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
+    return REPO / "build" / "hil" / "fw-200hz" / "firmware" / "scout.elf"

@@ -2,25 +2,10 @@
 the closed loop through the real firmware on simavr: a full line_traj run with both arms, zero
 overruns (the firmware's own counter and flag, telemetry on) and the arms on target.
 The cycle budget itself is a bench figure (`make bench`: build/bench/law_cycles.md)."""
-import subprocess
-from pathlib import Path
-
 import pytest
 
 from scout_hil import experiment as ex
 from scout_hil.update_rate import run
-
-REPO = Path(__file__).resolve().parents[2]
-LAW = "psa1g40q"
-
-
-@pytest.fixture(scope="module")
-def elf_200hz():
-    proc = subprocess.run(["make", "-s", "firmware", f"LAW={LAW}", "BUILD=build/hil/fw-200hz"],
-                          cwd=REPO, capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
-    return REPO / "build" / "hil" / "fw-200hz" / "firmware" / "scout.elf"
 
 
 @pytest.fixture(scope="module")

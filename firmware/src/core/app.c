@@ -34,11 +34,13 @@ enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY
 #define TELEM_RESERVE 48u /* transmit room kept free of telemetry for requests and acks */
 #define REBOOT_DELAY_MS 50u /* lets the ACK leave before the watchdog reset */
 #define REBOOT_WAIT_MS 1000u /* longest wait for EEPROM records to be written before it */
-/* A signature check goes in steps of at most one SHA-256 compression (~1.8 ms at 16 MHz, 2 or 3
-   steps per frame). A step starts only when the next control update is due SIG_STEP_SLACK_MS
-   or more from now, so it ends before that update is due; after SIG_WAIT_MAX_MS a step runs
-   anyway (a control period under 4 ms leaves no room: signed commands must not be locked out). */
-#define SIG_STEP_SLACK_MS 3
+/* A signature check goes in steps of at most one SHA-256 compression (measured on simavr:
+   66k cycles = 4.1 ms alone, up to 74k = 4.7 ms with the interrupts of a run; 2 steps per frame
+   for our messages). A step starts only when the next control update is due SIG_STEP_SLACK_MS
+   or more from now (now is the ms tick, up to 1 ms old), so it ends before that update is due;
+   after SIG_WAIT_MAX_MS a step runs anyway: a control period under 7 ms leaves no room, and
+   signed commands must not be locked out (the update it delays counts as an overrun). */
+#define SIG_STEP_SLACK_MS 6
 #define SIG_WAIT_MAX_MS 100u
 
 static struct {
