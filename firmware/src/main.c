@@ -34,6 +34,8 @@ int main(void)
         uint8_t got = 0, n;
         uint32_t now;
         watchdog_kick();
+        if (app_control_due()) /* first: the previous pass may have ended at its due time */
+            app_control_update();
         /* A bounded share of the received bytes per pass (the UART ring keeps the rest), and
            at most one frame acted on, so that a burst cannot delay a control update. */
         for (n = 0; n < RX_BYTES_PER_PASS && app_rx_ready() && (c = uart_getc()) >= 0; n++) {

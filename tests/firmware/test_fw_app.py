@@ -309,7 +309,7 @@ def test_params_list_read_set(fw):
     vals = fw.take("PARAM_VALUE")
     assert len(vals) == P_COUNT and len({v.param_index for v in vals}) == P_COUNT
     names = {v.param_id: v.param_value for v in vals}
-    assert names["CTRL_PERIOD_MS"] == 50 and names["HB_TIMEOUT_MS"] == 500
+    assert names["CTRL_PERIOD_MS"] == 5 and names["HB_TIMEOUT_MS"] == 500  # 200 Hz default
     assert names["L1_PULSE_MIN"] == 600 and names["R3_PULSE_MAX"] == 2430
     assert names["R1_Q_MIN"] == pytest.approx(-1.5708) and names["L2_U_LIMIT"] == pytest.approx(0.96)
     fw.send(fw.m.MAVLink_param_request_read_message(1, 1, b"TELEM_RATE_HZ", -1))
@@ -319,11 +319,11 @@ def test_params_list_read_set(fw):
         fw.send(fw.m.MAVLink_param_set_message(1, 1, bad[0], bad[1], 9))
         v = fw.take("PARAM_VALUE")[0]
         assert v.param_value == names[bad[0].decode()] or v.param_value != v.param_value
-    fw.send(fw.m.MAVLink_param_set_message(1, 1, b"CTRL_PERIOD_MS", 5.0, 9))
-    assert fw.take("PARAM_VALUE")[0].param_value == 5
+    fw.send(fw.m.MAVLink_param_set_message(1, 1, b"CTRL_PERIOD_MS", 50.0, 9))  # the study's
+    assert fw.take("PARAM_VALUE")[0].param_value == 50
     fw.step(1000)
     st = fw.take("SCOUT_STATUS")[-1]
-    assert st.period_ms == 5
+    assert st.period_ms == 50
 
 
 def test_params_persist_and_bad_checksum_rejected(fw):
@@ -458,7 +458,8 @@ def test_pot_block_requested_just_before_each_update(fw):
             updates.append(ms.value)
             fw.lib.app_control_update()
         fw.drain()
-    assert len(updates) >= 7 and all(b - a == 50 for a, b in zip(updates, updates[1:]))
+    # the default period, 5 ms (200 Hz)
+    assert len(updates) >= 70 and all(b - a == 5 for a, b in zip(updates, updates[1:]))
     for t in updates:
         window = [r for r in requested if t - 3 <= r <= t]
         assert window, f"no block requested before the update at {t} ms"

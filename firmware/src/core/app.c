@@ -34,14 +34,18 @@ enum { CR_OK = 0, CR_STATE, CR_NO_TRAJ, CR_TRAJ_ID, CR_UNKNOWN, CR_LINK, CR_BUSY
 #define TELEM_RESERVE 48u /* transmit room kept free of telemetry for requests and acks */
 #define REBOOT_DELAY_MS 50u /* lets the ACK leave before the watchdog reset */
 #define REBOOT_WAIT_MS 1000u /* longest wait for EEPROM records to be written before it */
-/* A signature check goes in steps of at most one SHA-256 compression (measured on simavr:
-   66k cycles = 4.1 ms alone, up to 74k = 4.7 ms with the interrupts of a run; 2 steps per frame
-   for our messages). A step starts only when the next control update is due SIG_STEP_SLACK_MS
-   or more from now (now is the ms tick, up to 1 ms old), so it ends before that update is due;
-   after SIG_WAIT_MAX_MS a step runs anyway: a control period under 7 ms leaves no room, and
-   signed commands must not be locked out (the update it delays counts as an overrun). */
-#define SIG_STEP_SLACK_MS 6
+/* A signature check goes in steps of at most half a SHA-256 compression (measured on simavr:
+   24k-28k cycles, 1.5-1.8 ms, a little more with the interrupts of a run; 4 steps per frame).
+   A step starts only when the next control update is due SIG_STEP_SLACK_MS or more from now
+   (now is the ms tick, up to 1 ms old), so it ends before that update is due; after
+   SIG_WAIT_MAX_MS a step runs anyway: a control period under 4 ms leaves no room, and signed
+   commands must not be locked out (the update it delays counts as an overrun). */
+#define SIG_STEP_SLACK_MS 3
 #define SIG_WAIT_MAX_MS 100u
+/* Received bytes are taken (a bounded share per pass, one frame acted on: at most ~2 ms, e.g.
+   a PARAM_SET) only when the next control update is due RX_SLACK_MS or more from now; the
+   UART ring keeps them meanwhile (at 5 ms, 2 ms closed per period: 23 B at 115200 baud). */
+#define RX_SLACK_MS 3
 
 static struct {
     float pv[P_COUNT];      /* parameter values */
@@ -148,6 +152,18 @@ static void apply_params(void)
 {
     control_configure(&app.cfg, app.pv);
     link_set_sysid((uint8_t)app.pv[P_SYSID]);
+}
+
+/* After PARAM_SET of parameter idx: only the part of the configuration it feeds (a whole one
+   would delay a 5 ms control update). */
+static void apply_param(uint8_t idx)
+{
+    if (idx >= P_GENERAL_COUNT) {
+        control_configure_channel(&app.cfg, app.pv, (uint8_t)((idx - P_GENERAL_COUNT) / PARAM_CH_FIELDS));
+    } else {
+        control_configure_general(&app.cfg, app.pv);
+        link_set_sysid((uint8_t)app.pv[P_SYSID]);
+    }
 }
 
 /* After a watchdog / reset-pin reset: exactly the pulses of before it, attached before the
@@ -395,7 +411,7 @@ static void on_param(const link_event_t *ev)
     }
     if (ev->kind == EV_PARAM_SET && app.state != ST_RUNNING && app.state != ST_HOLD &&
         params_set(app.pv, (uint8_t)idx, ev->u.param.value)) {
-        apply_params();
+        apply_param((uint8_t)idx);
         params_save_begin(app.pv);
         app.saving = 1;
     }
@@ -492,7 +508,8 @@ static uint8_t verify_step(void)
 
 uint8_t app_rx_ready(void)
 {
-    return !link_pending();
+    return !link_pending() &&
+           (app.state == ST_BOOT || (int32_t)(app.next_due - hal_millis()) >= RX_SLACK_MS);
 }
 
 uint8_t app_rx_byte(uint8_t c)

@@ -20,7 +20,8 @@ void app_init_late(void);                 /* parameters, link, control */
    signature check), so that the main loop can end its pass there. */
 uint8_t app_rx_byte(uint8_t c);
 /* 0 while a received frame awaits its signature check (done in steps by app_poll when the
-   control schedule leaves room): the main loop then leaves further bytes in the UART buffer.
+   control schedule leaves room), and while the next control update is due within RX_SLACK_MS:
+   the main loop then leaves further bytes in the UART buffer.
    app_rx_byte still works meanwhile (it checks the held frame first). */
 uint8_t app_rx_ready(void);
 uint8_t app_control_due(void);    /* the next control update's time has come */

@@ -13,26 +13,36 @@ static int16_t to_units(float rad)
     return (int16_t)scout_round(rad * Q_UNITS_PER_RAD);
 }
 
-uint8_t control_configure(control_cfg_t *cfg, const float v[P_COUNT])
+uint8_t control_configure_channel(control_cfg_t *cfg, const float v[P_COUNT], uint8_t c)
 {
-    uint8_t c, ok = 1;
-    for (c = 0; c < SCOUT_CH; c++) {
-        const float *p = &v[P_CH(c, 0)];
-        ok &= servo_cal_init(&cfg->servo[c], (uint16_t)p[PC_PULSE_MIN], (uint16_t)p[PC_PULSE_MAX],
-                             p[PC_ANG_MIN], p[PC_ANG_MAX]);
-        ok &= pot_cal_init(&cfg->pot[c], p[PC_POT_GAIN], p[PC_POT_OFFS]);
-        cfg->lim.lo[c] = to_units(p[PC_Q_MIN]);
-        cfg->lim.hi[c] = to_units(p[PC_Q_MAX]);
-        cfg->inv_k[c] = 1.0f / p[PC_K_SERVO];
-        cfg->ulim_mnm[c] = torque_to_mnm(p[PC_U_LIMIT]);
-        if (cfg->ulim_mnm[c] < 1)
-            cfg->ulim_mnm[c] = 1;
-    }
+    const float *p = &v[P_CH(c, 0)];
+    uint8_t ok = servo_cal_init(&cfg->servo[c], (uint16_t)p[PC_PULSE_MIN],
+                                (uint16_t)p[PC_PULSE_MAX], p[PC_ANG_MIN], p[PC_ANG_MAX]);
+    ok &= pot_cal_init(&cfg->pot[c], p[PC_POT_GAIN], p[PC_POT_OFFS]);
+    cfg->lim.lo[c] = to_units(p[PC_Q_MIN]);
+    cfg->lim.hi[c] = to_units(p[PC_Q_MAX]);
+    cfg->inv_k[c] = 1.0f / p[PC_K_SERVO];
+    cfg->ulim_mnm[c] = torque_to_mnm(p[PC_U_LIMIT]);
+    if (cfg->ulim_mnm[c] < 1)
+        cfg->ulim_mnm[c] = 1;
+    return ok;
+}
+
+void control_configure_general(control_cfg_t *cfg, const float v[P_COUNT])
+{
     cfg->period_ms = (uint16_t)v[P_PERIOD_MS];
     est_config(&cfg->est, cfg->period_ms, v[P_VEL_TAU_MS] * 1e-3f);
     cfg->lead_ms = (int16_t)v[P_WP_LEAD_MS];
     cfg->act_mode = (uint8_t)v[P_ACT_MODE];
     cfg->handoff = (uint8_t)v[P_WP_HANDOFF];
+}
+
+uint8_t control_configure(control_cfg_t *cfg, const float v[P_COUNT])
+{
+    uint8_t c, ok = 1;
+    for (c = 0; c < SCOUT_CH; c++)
+        ok &= control_configure_channel(cfg, v, c);
+    control_configure_general(cfg, v);
     return ok;
 }
 

@@ -27,6 +27,10 @@ typedef struct {
 
 /* Returns 0 if the parameters are inconsistent (then cfg is unusable). */
 uint8_t control_configure(control_cfg_t *cfg, const float v[P_COUNT]);
+/* The two parts of it, for one changed parameter (a whole configure costs ~49k cycles on the
+   AVR, one channel ~8k): channel c's calibration and limits; the general settings. */
+uint8_t control_configure_channel(control_cfg_t *cfg, const float v[P_COUNT], uint8_t c);
+void control_configure_general(control_cfg_t *cfg, const float v[P_COUNT]);
 
 #define CTL_CLAMPED 1u   /* a target hit a soft limit */
 #define CTL_SPEED_SAT 2u /* a speed was 255 */

@@ -27,8 +27,9 @@ static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (aut
 static mavlink_status_t mav_status;
 static mavlink_message_t rxmsg; /* the only message buffer */
 static uint8_t tx_drop;
-static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify: HELD, CHECKING */
-enum { HELD = 1, CHECKING = 2 }; /* its signature check not begun / under way (in steps) */
+static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify: HELD .. CHECKED */
+enum { HELD = 1, CHECKING = 2, CHECKED = 3 }; /* check not begun / under way / done (verdict) */
+static uint8_t verdict; /* AUTH_* of the CHECKED frame */
 
 link_stats_t link_stats;
 
@@ -252,48 +253,60 @@ uint8_t link_pending(void)
 
 uint8_t link_verify(link_event_t *ev)
 {
+    uint8_t hdr[SIGN_HEADER_LEN]; /* the header as it was on the wire */
+    sign_frame_t f;
     uint32_t c0;
     uint8_t auth;
     if (!pending) {
         ev->kind = 0;
         return LINK_NONE;
     }
+    if (pending == CHECKED) { /* the verdict, handed out in a pass of its own */
+        pending = 0;
+        decode(ev); /* it was for us when held */
+        ev->auth = verdict;
+        if (verdict == AUTH_BAD)
+            link_stats.rx_bad_sig++;
+        else if (verdict == AUTH_REPLAY)
+            link_stats.rx_replay++;
+        return LINK_EVENT;
+    }
+    hdr[0] = rxmsg.magic;
+    hdr[1] = rxmsg.len;
+    hdr[2] = rxmsg.incompat_flags;
+    hdr[3] = rxmsg.compat_flags;
+    hdr[4] = rxmsg.seq;
+    hdr[5] = rxmsg.sysid;
+    hdr[6] = rxmsg.compid;
+    hdr[7] = (uint8_t)(rxmsg.msgid & 0xFFu);
+    hdr[8] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
+    hdr[9] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
+    f.header = hdr;
+    f.payload = (const uint8_t *)_MAV_PAYLOAD(&rxmsg);
+    f.ck = rxmsg.ck;
+    f.sig = rxmsg.signature;
+    f.len = rxmsg.len;
+    f.sysid = rxmsg.sysid;
+    f.compid = rxmsg.compid;
+    f.urgent = save_timestamp_after(rxmsg.msgid);
     hal_marker_sig(1);
     c0 = hal_cycles();
     if (pending == HELD) {
-        uint8_t hdr[SIGN_HEADER_LEN]; /* the header as it was on the wire */
-        hdr[0] = rxmsg.magic;
-        hdr[1] = rxmsg.len;
-        hdr[2] = rxmsg.incompat_flags;
-        hdr[3] = rxmsg.compat_flags;
-        hdr[4] = rxmsg.seq;
-        hdr[5] = rxmsg.sysid;
-        hdr[6] = rxmsg.compid;
-        hdr[7] = (uint8_t)(rxmsg.msgid & 0xFFu);
-        hdr[8] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
-        hdr[9] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
         link_stats.sig_cycles = 0;
         pending = CHECKING;
-        auth = sign_check_begin(hdr, (const uint8_t *)_MAV_PAYLOAD(&rxmsg), rxmsg.len, rxmsg.ck,
-                                rxmsg.signature, rxmsg.sysid, rxmsg.compid,
-                                save_timestamp_after(rxmsg.msgid));
+        auth = sign_check_begin(&f);
         if (auth == AUTH_PENDING)
-            auth = sign_check_step();
+            auth = sign_check_step(&f);
     } else {
-        auth = sign_check_step();
+        auth = sign_check_step(&f);
     }
     link_stats.sig_cycles += hal_cycles() - c0;
     hal_marker_sig(0);
-    if (auth == AUTH_PENDING)
-        return LINK_NONE;
-    pending = 0;
-    decode(ev); /* it was for us when held */
-    ev->auth = auth;
-    if (auth == AUTH_BAD)
-        link_stats.rx_bad_sig++;
-    else if (auth == AUTH_REPLAY)
-        link_stats.rx_replay++;
-    return LINK_EVENT;
+    if (auth != AUTH_PENDING) {
+        pending = CHECKED;
+        verdict = auth;
+    }
+    return LINK_NONE;
 }
 
 void link_send_heartbeat(uint8_t state, uint8_t attached, uint8_t critical)

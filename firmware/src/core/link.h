@@ -58,9 +58,10 @@ void link_set_sysid(uint8_t sysid);
    provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING
    need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev);
-/* One step of the held frame's signature check (at most one SHA-256 compression, ~29k cycles,
-   marker PA2 high meanwhile): LINK_NONE while the check goes on (2 or 3 steps), LINK_EVENT with
-   ev filled at the verdict. */
+/* One step of the held frame's signature check (at most half a SHA-256 compression, ~26k
+   cycles; marker PA2 high meanwhile): LINK_NONE while the check goes on (4 steps for our
+   messages); the call after the last step returns LINK_EVENT with ev filled (the frame is
+   then acted on in a pass of its own, not after a step). */
 uint8_t link_verify(link_event_t *ev);
 uint8_t link_pending(void); /* a frame awaits link_verify */
 

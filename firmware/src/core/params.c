@@ -21,7 +21,7 @@ typedef struct {
 
 static const param_def_t CORE_FLASH general_defs[P_GENERAL_COUNT] = {
     {"SYSID_THISMAV", 1, 254, 1, F_INT},
-    {"CTRL_PERIOD_MS", 1, 1000, 50, F_INT}, /* 20 Hz, the study's: see firmware/README.md */
+    {"CTRL_PERIOD_MS", 1, 1000, 5, F_INT}, /* 200 Hz; the study ran at 50 */
     {"TELEM_RATE_HZ", 0, 50, 20, F_INT},
     {"HB_TIMEOUT_MS", 100, 60000, 500, F_INT},
     {"ACT_MODE", 0, 1, 0, F_INT},

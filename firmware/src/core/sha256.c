@@ -1,5 +1,4 @@
-/* SHA-256 (FIPS 180-4), compact: 101-byte context, round constants in flash, no allocation;
-   resumable one compression at a time (sha256_absorb, sha256_final_step). */
+/* SHA-256 (FIPS 180-4), resumable one compression at a time; constants in flash, no allocation. */
 #include <string.h> /* memcpy */
 #include "sha256.h" /* declarations */
 #include "hal.h"    /* CORE_FLASH, hal_flash_read */
@@ -44,8 +43,9 @@ static uint32_t load_be32(const uint8_t *p)
     return ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | p[3];
 }
 
-/* Schedule word i (16-word window, in place) plus round constant i. */
-static uint32_t kw(uint32_t *w, uint8_t i)
+/* Schedule word i (16-word window, in place) plus round constant i; inlined into the rounds
+   (a call per round cost ~6% of a compression). */
+static inline __attribute__((always_inline)) uint32_t kw(uint32_t *w, uint8_t i)
 {
     uint32_t k;
     if (i >= 16) {
@@ -57,27 +57,91 @@ static uint32_t kw(uint32_t *w, uint8_t i)
     return k + w[i & 15u];
 }
 
+#define BSIG0(x) (rotr(x, 2) ^ rotr(x, 13) ^ rotr(x, 22))
+#define BSIG1(x) (rotr(x, 6) ^ rotr(x, 11) ^ rotr(x, 25))
+/* One round on named variables: the caller renames them round by round (unrolled by 8), so the
+   working state stays in registers and locals instead of an array indexed at run time. */
+#define ROUND(a, b, c, d, e, f, g, h, i)                                                       \
+    do {                                                                                       \
+        uint32_t t1 = h + BSIG1(e) + (g ^ (e & (f ^ g))) + kw(w, (uint8_t)(i));               \
+        d += t1;                                                                               \
+        h = t1 + BSIG0(a) + ((a & b) | (c & (a | b)));                                         \
+    } while (0)
+
+/* Rounds r0 .. r1 - 1 (multiples of 8) on the working variables v[0..7], schedule in w. */
+static void rounds(uint32_t *v, uint32_t *w, uint8_t r0, uint8_t r1)
+{
+    uint32_t a = v[0], b = v[1], c = v[2], d = v[3], e = v[4], f = v[5], g = v[6], h = v[7];
+    uint8_t i;
+    for (i = r0; i < r1; i += 8) {
+        ROUND(a, b, c, d, e, f, g, h, i);
+        ROUND(h, a, b, c, d, e, f, g, i + 1u);
+        ROUND(g, h, a, b, c, d, e, f, i + 2u);
+        ROUND(f, g, h, a, b, c, d, e, i + 3u);
+        ROUND(e, f, g, h, a, b, c, d, i + 4u);
+        ROUND(d, e, f, g, h, a, b, c, i + 5u);
+        ROUND(c, d, e, f, g, h, a, b, i + 6u);
+        ROUND(b, c, d, e, f, g, h, a, i + 7u);
+    }
+    v[0] = a;
+    v[1] = b;
+    v[2] = c;
+    v[3] = d;
+    v[4] = e;
+    v[5] = f;
+    v[6] = g;
+    v[7] = h;
+}
+
+static void load_schedule(sha256_t *s)
+{
+    uint8_t i;
+    for (i = 0; i < 16; i++)
+        s->blk.w[i] = load_be32(&s->blk.b[4u * i]); /* in place: each word reads its own 4 bytes */
+}
+
+/* One compression of the full block. */
 static void compress(sha256_t *s)
 {
-    uint32_t v[8], *w = s->blk.w;
+    uint32_t v[8];
     uint8_t i;
-
-    for (i = 0; i < 16; i++)
-        w[i] = load_be32(&s->blk.b[4u * i]); /* in place: each word reads its own 4 bytes */
+    load_schedule(s);
     memcpy(v, s->h, sizeof v);
-    for (i = 0; i < 64; i++) {
-        /* the working variables a..h are v[o], v[o + 1], ... (mod 8): each round moves o back
-           by one instead of moving seven words */
-        uint8_t o = (uint8_t)(0u - i) & 7u;
-        uint32_t a = v[o], b = v[(o + 1u) & 7u], c = v[(o + 2u) & 7u], e = v[(o + 4u) & 7u];
-        uint32_t t1 = v[(o + 7u) & 7u] + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) +
-                      ((e & v[(o + 5u) & 7u]) ^ (~e & v[(o + 6u) & 7u])) + kw(w, i);
-        uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
-        v[(o + 3u) & 7u] += t1;
-        v[(o + 7u) & 7u] = t1 + t2;
-    }
+    rounds(v, s->blk.w, 0, 64);
     for (i = 0; i < 8; i++)
         s->h[i] += v[i];
+}
+
+/* Half of a compression, the working variables kept in h itself (no second copy of the state).
+   The chaining words added back at the end are H0 (chain HALF_H0: the first block, H0 is in
+   flash) or the two words saved in keep (HALF_KEEP: the last block of a digest of at most 8
+   bytes, the other words are not output). The first call does rounds 0..31 (chain says
+   which), the next one rounds 32..63 and returns 1. */
+enum { HALF_NONE = 0, HALF_H0 = 1, HALF_KEEP = 2 };
+
+static uint8_t compress_half(sha256_t *s, uint8_t chain)
+{
+    uint32_t h0[8];
+    uint8_t i;
+    if (s->half == HALF_NONE) {
+        load_schedule(s);
+        s->keep[0] = s->h[0];
+        s->keep[1] = s->h[1];
+        rounds(s->h, s->blk.w, 0, 32);
+        s->half = chain;
+        return 0;
+    }
+    rounds(s->h, s->blk.w, 32, 64);
+    if (s->half == HALF_H0) {
+        hal_flash_read(h0, H0, sizeof h0);
+        for (i = 0; i < 8; i++)
+            s->h[i] += h0[i];
+    } else {
+        s->h[0] += s->keep[0];
+        s->h[1] += s->keep[1];
+    }
+    s->half = HALF_NONE;
+    return 1;
 }
 
 void sha256_init(sha256_t *s)
@@ -85,16 +149,24 @@ void sha256_init(sha256_t *s)
     hal_flash_read(s->h, H0, sizeof s->h);
     s->len = 0;
     s->fin = 0;
+    s->half = 0;
 }
 
 uint16_t sha256_absorb(sha256_t *s, const void *data, uint16_t n)
 {
     const uint8_t *p = (const uint8_t *)data;
     uint16_t k = 0;
+    if (s->half) { /* the first block's second half */
+        compress_half(s, HALF_NONE);
+        return 0;
+    }
     while (k < n) {
         s->blk.b[s->len & 63u] = p[k++];
         if ((++s->len & 63u) == 0) {
-            compress(s);
+            if (s->len == 64u)
+                compress_half(s, HALF_H0); /* the first block: in two halves */
+            else
+                compress(s);
             break;
         }
     }
@@ -104,38 +176,72 @@ uint16_t sha256_absorb(sha256_t *s, const void *data, uint16_t n)
 void sha256_update(sha256_t *s, const void *data, uint16_t n)
 {
     const uint8_t *p = (const uint8_t *)data;
-    while (n) {
+    while (n || s->half) {
         uint16_t k = sha256_absorb(s, p, n);
         p += k;
         n = (uint16_t)(n - k);
     }
 }
 
+/* The digest's first n bytes from the chaining state. */
+static void output(const sha256_t *s, uint8_t *out, uint8_t n)
+{
+    uint8_t i;
+    for (i = 0; i < n && i < 32u; i++)
+        out[i] = (uint8_t)(s->h[i >> 2] >> (24 - 8 * (i & 3u)));
+}
+
+/* fin bits: 0x80 placed; a block compressed after the data (the length block is not the
+   first); the block in halves is the last one. */
+#define FIN_PAD 1u
+#define FIN_NOT_FIRST 2u
+#define FIN_LAST 4u
+
 uint8_t sha256_final_step(sha256_t *s, uint8_t *out, uint8_t n)
 {
-    uint32_t bits_hi = s->len >> 29, bits_lo = s->len << 3;
+    uint32_t bits = s->len << 3;
     uint8_t i = 0;
 
-    if (!s->fin) {
+    if (s->half) { /* the second half of a block begun in an earlier call */
+        uint8_t last = (s->fin & FIN_LAST) != 0;
+        compress_half(s, HALF_NONE);
+        if (last)
+            output(s, out, n);
+        return last;
+    }
+    if (!(s->fin & FIN_PAD)) {
         i = (uint8_t)(s->len & 63u);
         s->blk.b[i++] = 0x80;
+        s->fin |= FIN_PAD;
         if (i > 56u) { /* no room for the length: this block is padding only */
             while (i < 64u)
                 s->blk.b[i++] = 0;
-            compress(s);
-            s->fin = 1;
+            if (s->len < 64u)
+                compress_half(s, HALF_H0);
+            else
+                compress(s);
+            s->fin |= FIN_NOT_FIRST;
             return 0;
         }
     }
     while (i < 56u)
         s->blk.b[i++] = 0;
     for (i = 0; i < 4; i++) {
-        s->blk.b[56u + i] = (uint8_t)(bits_hi >> (24 - 8 * i));
-        s->blk.b[60u + i] = (uint8_t)(bits_lo >> (24 - 8 * i));
+        s->blk.b[56u + i] = 0; /* the length's high word: 0 below 512 MiB */
+        s->blk.b[60u + i] = (uint8_t)(bits >> (24 - 8 * i));
+    }
+    if (s->len < 64u && !(s->fin & FIN_NOT_FIRST)) { /* the only block */
+        s->fin |= FIN_LAST;
+        compress_half(s, HALF_H0);
+        return 0;
+    }
+    if (n <= 8u) { /* the last block of a short digest */
+        s->fin |= FIN_LAST;
+        compress_half(s, HALF_KEEP);
+        return 0;
     }
     compress(s);
-    for (i = 0; i < n && i < 32u; i++)
-        out[i] = (uint8_t)(s->h[i >> 2] >> (24 - 8 * (i & 3u)));
+    output(s, out, n);
     return 1;
 }
 

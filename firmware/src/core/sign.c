@@ -28,12 +28,10 @@ static struct {
     uint16_t crc;                             /* of the record being written */
 } sg;
 
-/* The check in progress (sign_check_begin .. the verdict of sign_check_step). Static: it lives
-   across loop passes, so the hash state cannot be on the stack. */
+/* The check in progress (sign_check_begin .. the verdict): static, as it spans loop passes. */
 static struct {
-    sha256_t h; /* over key + header (taken by begin) + payload + CRC + link id + timestamp */
-    const uint8_t *payload, *ck, *sig;
-    uint8_t len, idx, sys, comp, urgent; /* idx: stream entry, SIGN_STREAMS = a new stream */
+    sha256_t h;  /* over key + header (taken by begin) + payload + CRC + link id + timestamp */
+    uint8_t idx; /* the frame's stream entry, SIGN_STREAMS = a new stream */
 } chk;
 
 static uint64_t le48(const uint8_t *p)
@@ -165,18 +163,16 @@ uint64_t sign_timestamp(void)
     return sg.ts_hi;
 }
 
-uint8_t sign_check_begin(const uint8_t *header, const uint8_t *payload, uint8_t len,
-                         const uint8_t *ck, const uint8_t *sig, uint8_t sysid, uint8_t compid,
-                         uint8_t urgent)
+uint8_t sign_check_begin(const sign_frame_t *f)
 {
     uint8_t i, idx = SIGN_STREAMS;
-    uint64_t ts = le48(sig + 1);
+    uint64_t ts = le48(f->sig + 1);
 
     if (sg.state != SIGN_ON)
         return AUTH_BAD;
     for (i = 0; i < SIGN_STREAMS; i++)
-        if (le48(sg.st[i].ts) && sg.st[i].sys == sysid && sg.st[i].comp == compid &&
-            sg.st[i].link == sig[0])
+        if (le48(sg.st[i].ts) && sg.st[i].sys == f->sysid && sg.st[i].comp == f->compid &&
+            sg.st[i].link == f->sig[0])
             idx = i;
     /* Timestamps first (cheap): a known stream must move forward; a new one must be newer than
        what was saved (so nothing from before a reset is taken again) and not more than a minute
@@ -184,82 +180,76 @@ uint8_t sign_check_begin(const uint8_t *header, const uint8_t *payload, uint8_t 
     if (idx < SIGN_STREAMS ? ts <= le48(sg.st[idx].ts)
                            : ts <= sg.ts_saved || ts + SIGN_NEW_STREAM_WINDOW < sg.ts_hi)
         return AUTH_REPLAY;
-
-    sha256_init(&chk.h); /* sha256_48(secret_key + header + payload + CRC + link id + timestamp) */
-    sha256_update(&chk.h, sg.key, SIGN_KEY_LEN); /* 42 bytes: less than a block, no compression */
-    sha256_update(&chk.h, header, SIGN_HEADER_LEN);
-    chk.payload = payload;
-    chk.ck = ck;
-    chk.sig = sig;
-    chk.len = len;
+    /* sha256_48(secret_key + header + payload + CRC + link id + timestamp); key and header are
+       42 bytes, less than a block: no compression here */
+    sha256_init(&chk.h);
+    sha256_update(&chk.h, sg.key, SIGN_KEY_LEN);
+    sha256_update(&chk.h, f->header, SIGN_HEADER_LEN);
     chk.idx = idx;
-    chk.sys = sysid;
-    chk.comp = compid;
-    chk.urgent = urgent;
     return AUTH_PENDING;
 }
 
-/* Bytes of the hashed message after the header: payload, CRC (2), link id + timestamp (7). */
-static uint8_t absorb_tail(void)
+/* Hash the bytes after the header (payload, CRC 2, link id + timestamp 7) up to the end of the
+   current block (compressing it if it fills: all of it, or its first half). */
+static void absorb_tail(const sign_frame_t *f)
 {
     uint8_t pos = (uint8_t)(chk.h.len - (SIGN_KEY_LEN + SIGN_HEADER_LEN)), n;
     const uint8_t *p;
-    if (pos < chk.len) {
-        p = chk.payload + pos;
-        n = (uint8_t)(chk.len - pos);
-    } else if (pos < chk.len + 2u) {
-        p = chk.ck + (pos - chk.len);
-        n = (uint8_t)(chk.len + 2u - pos);
+    if (pos < f->len) {
+        p = f->payload + pos;
+        n = (uint8_t)(f->len - pos);
+    } else if (pos < f->len + 2u) {
+        p = f->ck + (pos - f->len);
+        n = (uint8_t)(f->len + 2u - pos);
     } else {
-        p = chk.sig + (pos - chk.len - 2u);
-        n = (uint8_t)(chk.len + 9u - pos);
+        p = f->sig + (pos - f->len - 2u);
+        n = (uint8_t)(f->len + 9u - pos);
     }
-    return (uint8_t)sha256_absorb(&chk.h, p, n);
+    sha256_absorb(&chk.h, p, n);
 }
 
-uint8_t sign_check_step(void)
+uint8_t sign_check_step(const sign_frame_t *f)
 {
+    uint16_t total = (uint16_t)(SIGN_KEY_LEN + SIGN_HEADER_LEN + f->len + 9u);
     uint8_t mac[6], i, diff = 0, idx = chk.idx;
-    uint64_t ts;
+    uint64_t ts = le48(f->sig + 1);
 
-    if (sg.state != SIGN_ON) /* the key changed meanwhile: the check cannot complete */
+    if (sg.state != SIGN_ON) /* the key was withdrawn meanwhile */
         return AUTH_BAD;
-    while (chk.h.len < SIGN_KEY_LEN + SIGN_HEADER_LEN + chk.len + 9u)
-        if (absorb_tail() && (chk.h.len & 63u) == 0)
-            return AUTH_PENDING; /* a block was compressed: the rest in the next pass */
+    /* one (half) compression per call at most */
+    while (chk.h.len < total) {
+        uint32_t block = chk.h.len >> 6;
+        if (chk.h.half) {
+            sha256_absorb(&chk.h, f->payload, 0); /* the block's second half */
+            return AUTH_PENDING;
+        }
+        absorb_tail(f);
+        if ((chk.h.len >> 6) != block)
+            return AUTH_PENDING; /* a block filled and was compressed (or half of it) */
+    }
     if (!sha256_final_step(&chk.h, mac, sizeof mac))
         return AUTH_PENDING;
     for (i = 0; i < sizeof mac; i++)
-        diff |= (uint8_t)(mac[i] ^ chk.sig[7u + i]); /* no early exit */
+        diff |= (uint8_t)(mac[i] ^ f->sig[7u + i]); /* no early exit */
     if (diff)
         return AUTH_BAD;
 
     /* link.c holds one frame at a time: no other check moved the streams since begin */
-    ts = le48(chk.sig + 1);
     if (idx == SIGN_STREAMS) { /* a new stream replaces an unused or the stalest entry */
         idx = 0;
         for (i = 1; i < SIGN_STREAMS; i++)
             if (le48(sg.st[i].ts) < le48(sg.st[idx].ts))
                 idx = i;
-        sg.st[idx].sys = chk.sys;
-        sg.st[idx].comp = chk.comp;
-        sg.st[idx].link = chk.sig[0];
+        sg.st[idx].sys = f->sysid;
+        sg.st[idx].comp = f->compid;
+        sg.st[idx].link = f->sig[0];
     }
-    memcpy(sg.st[idx].ts, chk.sig + 1, 6);
+    memcpy(sg.st[idx].ts, f->sig + 1, 6);
     if (ts > sg.ts_hi)
         sg.ts_hi = ts;
-    if (chk.urgent)
+    if (f->urgent)
         sg.want |= WANT_TS;
     return AUTH_OK;
-}
-
-uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, const uint8_t *ck,
-                   const uint8_t *sig, uint8_t sysid, uint8_t compid, uint8_t urgent)
-{
-    uint8_t r = sign_check_begin(header, payload, len, ck, sig, sysid, compid, urgent);
-    while (r == AUTH_PENDING)
-        r = sign_check_step();
-    return r;
 }
 
 void sign_setup(const uint8_t key[SIGN_KEY_LEN], uint64_t initial_timestamp)

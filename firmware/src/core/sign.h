@@ -14,7 +14,7 @@ enum {
     AUTH_UNSIGNED = 2, /* a key is provisioned and the frame carries no signature: refused */
     AUTH_BAD = 3,      /* signature does not match the key (or the key record is unreadable) */
     AUTH_REPLAY = 4,   /* timestamp not newer than the stream's last, or older than allowed */
-    AUTH_PENDING = 5   /* sign_check_begin / _step: no verdict yet, call sign_check_step again */
+    AUTH_PENDING = 5   /* sign_check_begin / _step: no verdict yet */
 };
 
 #define SIGN_KEY_LEN 32u
@@ -37,21 +37,23 @@ void sign_init(void); /* at boot: key and timestamp from EEPROM */
 uint8_t sign_state(void);
 uint64_t sign_timestamp(void); /* highest accepted timestamp (10 us units since 2015) */
 
-/* Check one signed frame: header (SIGN_HEADER_LEN bytes as on the wire), payload (len bytes as
-   on the wire), ck (CRC, 2 bytes), sig (SIGN_BLOCK_LEN bytes). On AUTH_OK the stream's timestamp
-   advances; urgent = 1 asks for the timestamp to be saved now (commands that act). */
-uint8_t sign_check(const uint8_t *header, const uint8_t *payload, uint8_t len, const uint8_t *ck,
-                   const uint8_t *sig, uint8_t sysid, uint8_t compid, uint8_t urgent);
-/* The same check spread over loop passes, so that it never delays a control update:
-   sign_check_begin applies the timestamp rules and starts the hash (no compression); on
-   AUTH_PENDING, sign_check_step does at most one SHA-256 compression per call (~29k cycles)
-   until it returns the verdict (2 or 3 calls for our messages). payload, ck and sig must stay
-   in place until then (link.c holds the frame); the header is taken at once. One check at a
-   time: a new begin abandons the one in progress. */
-uint8_t sign_check_begin(const uint8_t *header, const uint8_t *payload, uint8_t len,
-                         const uint8_t *ck, const uint8_t *sig, uint8_t sysid, uint8_t compid,
-                         uint8_t urgent);
-uint8_t sign_check_step(void);
+/* A received signed frame as on the wire; link.c holds it (and builds this) while it is checked. */
+typedef struct {
+    const uint8_t *header;  /* SIGN_HEADER_LEN bytes */
+    const uint8_t *payload; /* len bytes */
+    const uint8_t *ck;      /* the CRC, 2 bytes */
+    const uint8_t *sig;     /* SIGN_BLOCK_LEN bytes */
+    uint8_t len, sysid, compid;
+    uint8_t urgent; /* 1: on AUTH_OK save the timestamp now (commands that act) */
+} sign_frame_t;
+
+/* Check one signed frame, spread over loop passes so that it never delays a control update:
+   sign_check_begin applies the timestamp rules (AUTH_REPLAY at once, no hashing) and starts the
+   hash; on AUTH_PENDING, call sign_check_step with the same frame until it returns the verdict.
+   Each call does at most half of a SHA-256 compression (~26k cycles on the AVR): 4 steps for
+   our messages. On AUTH_OK the stream's timestamp advances. One check at a time. */
+uint8_t sign_check_begin(const sign_frame_t *f);
+uint8_t sign_check_step(const sign_frame_t *f);
 
 /* SETUP_SIGNING: a new key (all zero = signing off) and the host's first timestamp (frames
    from initial_timestamp on are newer than the saved one). Takes effect at once; the records
