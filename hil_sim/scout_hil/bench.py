@@ -398,7 +398,7 @@ def markdown(res: dict) -> str:
             if "firmware_awake_pct" in q:
                 L[-1] += (f" With psa1g40q at CTRL_PERIOD_MS = 5 the firmware is awake "
                           f"{q['firmware_awake_pct']} % (update up to {q['update_cycles_max']} "
-                          f"cycles = {q['update_cycles_max'] / 16000:.2f} ms > 5 ms: "
+                          f"cycles = {q['update_cycles_max'] / 16000:.2f} ms of the 5 ms period: "
                           f"{q['overruns']} overruns) and the simulator slows accordingly.")
             L += [""]
     cp = res.get("compare")

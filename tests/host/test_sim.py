@@ -91,7 +91,7 @@ def test_full_run_on_the_simulator(sim_built, tmp_path, capsys):
         assert 0 < s["peak_error_mm"][arm] < 35 and s["final_error_mm"][arm] < 15
     assert s["telemetry_rows_main"] >= 60           # 3 s at 20 Hz, then the settling tail
     assert s["link"]["invalid_frames"] == 0 and s["overruns"] is not None
-    assert s["firmware"]["params"]["CTRL_PERIOD_MS"] == 50 and len(s["firmware"]["params"]) >= 69
+    assert s["firmware"]["params"]["CTRL_PERIOD_MS"] == 5 and len(s["firmware"]["params"]) >= 69  # 200 Hz
     # the .tlog: both directions, readable by pymavlink; the firmware accepted exactly our items
     msgs = read_tlog(out / "run.tlog")
     types = [m.get_type() for m in msgs]
@@ -178,7 +178,7 @@ def test_params_get_set_and_a_refused_value(sim_built, capsys):
     code, out, err = main("params", "get", "CTRL_PERIOD_MS", "L?_POT_*", capsys=capsys)
     assert code == 0, err
     lines = out.strip().splitlines()
-    assert lines[0].split() == ["CTRL_PERIOD_MS", "50"] and len(lines) == 1 + 6
+    assert lines[0].split() == ["CTRL_PERIOD_MS", "5"] and len(lines) == 1 + 6
     code, out, err = main("params", "set", "TELEM_RATE_HZ", "10", "HB_TIMEOUT_MS", "99999",
                           capsys=capsys)
     assert code == 2
