@@ -5,10 +5,11 @@
 #include "core/app.h"      /* app_* */
 #include "core/hal.h"      /* hal_millis */
 
-/* Received bytes parsed per main-loop pass at most (~250 cycles each). The loop comes round
-   again at once while bytes wait, so the link is still drained faster than 115200 baud fills
-   the 128-byte ring (11.5 B/ms); the ring must hold what arrives during the longest pass plus
-   a held frame's signature check (~7 ms, ~80 B: firmware/README.md). */
+/* Received bytes parsed per main-loop pass at most. The loop comes round again at once while
+   bytes wait and app_rx_ready allows (3 ms before each update closed), so the link is drained
+   faster than 115200 baud fills the 128-byte ring (11.5 B/ms). While a signed frame is held for
+   its check (~15 ms at 200 Hz) the ring holds what follows it, ~11 ms at line rate: hosts send
+   one signed frame and wait for its answer (firmware/README.md, PROTOCOL.md section 9). */
 #define RX_BYTES_PER_PASS 32u
 
 int main(void)

@@ -30,6 +30,8 @@ def schedule(mav, items, traj_id=1):
     host = mav.MAVLink(None, srcSystem=255, srcComponent=190)
     sched = [(t, mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(host))
              for t in range(50, 8000, 200)]
+    # the study's period (the firmware's default is 5 ms): every law, psa1 included, at 50 ms
+    sched.append((70, mav.MAVLink_param_set_message(1, 1, b"CTRL_PERIOD_MS", 50.0, 9).pack(host)))
     sched.append((100, mav.MAVLink_scout_traj_count_message(1, 1, traj_id, len(items), 0.0)
                   .pack(host)))
     for k, (t, q, ff) in enumerate(items):  # in order, each after its request
