@@ -5,6 +5,13 @@
 #include "core/app.h"      /* app_* */
 #include "core/hal.h"      /* hal_millis */
 
+/* Received bytes parsed per main-loop pass at most. The loop comes round again at once while
+   bytes wait and app_rx_ready allows (3 ms before each update closed), so the link is drained
+   faster than 115200 baud fills the 128-byte ring (11.5 B/ms). While a signed frame is held for
+   its check (~15 ms at 200 Hz) the ring holds what follows it, ~11 ms at line rate: hosts send
+   one signed frame and wait for its answer (firmware/README.md, PROTOCOL.md section 9). */
+#define RX_BYTES_PER_PASS 32u
+
 int main(void)
 {
     uint32_t polled = 0;
@@ -25,12 +32,17 @@ int main(void)
     set_sleep_mode(SLEEP_MODE_IDLE);
     for (;;) {
         int16_t c;
-        uint8_t got = 0;
+        uint8_t got = 0, n;
         uint32_t now;
         watchdog_kick();
-        while (app_rx_ready() && (c = uart_getc()) >= 0) {
-            app_rx_byte((uint8_t)c);
+        if (app_control_due()) /* first: the previous pass may have ended at its due time */
+            app_control_update();
+        /* A bounded share of the received bytes per pass (the UART ring keeps the rest), and
+           at most one frame acted on, so that a burst cannot delay a control update. */
+        for (n = 0; n < RX_BYTES_PER_PASS && app_rx_ready() && (c = uart_getc()) >= 0; n++) {
             got = 1;
+            if (app_rx_byte((uint8_t)c))
+                break;
         }
         if (app_control_due())
             app_control_update();

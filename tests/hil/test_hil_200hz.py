@@ -2,25 +2,10 @@
 the closed loop through the real firmware on simavr: a full line_traj run with both arms, zero
 overruns (the firmware's own counter and flag, telemetry on) and the arms on target.
 The cycle budget itself is a bench figure (`make bench`: build/bench/law_cycles.md)."""
-import subprocess
-from pathlib import Path
-
 import pytest
 
 from scout_hil import experiment as ex
 from scout_hil.update_rate import run
-
-REPO = Path(__file__).resolve().parents[2]
-LAW = "psa1g40q"
-
-
-@pytest.fixture(scope="module")
-def elf_200hz():
-    proc = subprocess.run(["make", "-s", "firmware", f"LAW={LAW}", "BUILD=build/hil/fw-200hz"],
-                          cwd=REPO, capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
-    return REPO / "build" / "hil" / "fw-200hz" / "firmware" / "scout.elf"
 
 
 @pytest.fixture(scope="module")
@@ -41,3 +26,15 @@ def test_200hz_run_tracks_and_reaches_the_target(result):
     assert result["done"]
     assert result["peak_err_true_mm"] < 1e3 * ex.STUDY_PEAK["both"], result
     assert result["final_err_mm"] < 5.0, result
+
+
+def test_200hz_start_up_through_the_pty_has_no_overrun_from_boot(elf_200hz, bridge_exe):
+    """The host on the pseudo-terminal (its bytes written before the firmware's UART is on
+    arrive as one burst at connect), parameters set, upload, run: the overrun counter, never
+    reset, is 0 at the end, and no received byte was lost."""
+    res = ex.run_line(elf_200hz, case="both", payload=0.3, settle=0.2, uart="pty", clock="sim",
+                      bridge=bridge_exe, params={"CTRL_PERIOD_MS": 5})
+    st = res.client.statuses[-1]
+    assert st.period_ms == 5 and st.updates > 600
+    assert st.overruns == 0 and st.rx_overflow == 0 and st.rx_bad == 0, st
+    assert res.done
