@@ -285,7 +285,11 @@ def test_torn_key_write_keeps_the_old_key(fw):
     # a new key, with a reset after the first few EEPROM writes of its record
     before = eeprom(fw)
     send(fw, host, fw.m.MAVLink_setup_signing_message(1, 1, list(OTHER_KEY), 0), 0)
-    fw.step(6)
+    for _ in range(200):  # the frame's check runs in steps; stop at the first EEPROM write
+        fw.step(1)
+        if eeprom(fw) != before:
+            break
+    fw.step(1)
     fw.boot(keep_eeprom=True)
     assert eeprom(fw) != before  # the write had begun
     assert status(fw).signing == 1
@@ -338,22 +342,32 @@ def test_deferred_check_and_counters_survive_reset_stats(fw):
     assert status(fw).rx_unsigned == 1
     assert command(fw, host, 8, 2)[0].result == 0  # RESET_STATS (signed)
     assert status(fw).rx_unsigned == 0
-    # a signed frame that arrives right before a control update is due is held, and checked
-    # after that update (main.c leaves the bytes behind it in the UART buffer meanwhile)
+    # a signed frame is held and checked in steps between control updates (a step runs only
+    # with slack before the next update is due), and no bytes are taken while a frame is held
+    # (main.c leaves them in the UART ring meanwhile)
     lib = fw.lib
     lib.app_rx_ready.restype = ctypes.c_uint8
     fw.take()
-    while not fw.take("SCOUT_TELEMETRY"):  # a control update just ran (every 50 ms)
+    while not fw.take("SCOUT_TELEMETRY"):  # a control update just ran
         fw.step(1)
-    fw.step(45)
     updates = fw.var("stub_marker_update_edges", ctypes.c_uint32)
     sigs = fw.var("stub_marker_sig_edges", ctypes.c_uint32)
     u0, s0 = updates.value, sigs.value
     for b in fw.m.MAVLink_scout_command_message(1, 1, ATTACH, 3, 0).pack(host):
         lib.app_rx_byte(b)
-    assert lib.app_rx_ready() == 0
-    fw.step(4)
-    assert lib.app_rx_ready() == 0 and sigs.value == s0 and updates.value == u0
-    fw.step(3)  # the update ran; the check follows it
-    assert lib.app_rx_ready() == 1 and updates.value == u0 + 2 and sigs.value == s0 + 2
+    assert lib.app_rx_ready() == 0  # held
+    trace = []  # (update edges, check edges) after each ms, until the answer
+    for _ in range(200):
+        fw.step(1)
+        trace.append((updates.value - u0, sigs.value - s0))
+        if fw.received and any(m.get_type() == "SCOUT_COMMAND_ACK" for m in fw.received):
+            break
+    assert updates.value % 2 == 0 and sigs.value % 2 == 0  # every marker span closed
+    steps = (sigs.value - s0) // 2
+    assert steps >= 2  # the check ran in several steps, not in one go
+    assert lib.app_rx_ready() == 1  # bytes are taken again once the verdict is out
     assert fw.take("SCOUT_COMMAND_ACK")[-1].result == 0
+    send(fw, fw.host, fw.m.MAVLink_param_request_read_message(1, 1, b"CTRL_PERIOD_MS", -1))
+    period = round(fw.take("PARAM_VALUE")[-1].param_value)
+    # the updates kept their schedule (one per CTRL_PERIOD_MS) while the check ran
+    assert trace[-1][0] // 2 >= len(trace) // period - 1

@@ -79,12 +79,20 @@ def test_signed_commands_on_the_mcu(harness, mav):
     assert (last.signing, last.rx_unsigned, last.rx_bad_sig, last.rx_replay) == (1, 1, 1, 1)
     assert last.state == 5 and last.overruns == 0  # the run ended (DONE), never late
     assert last.sign_timestamp == T0 + 5000  # the newest accepted (the DETACH of link 3)
-    # the cycle figure: every PA2 span is one signature check
-    spans = [w for _, w in marks[2]]
-    assert len(spans) == sum(1 for _, d in sched if d[2] & 1)  # one per signed frame
-    replay = min(spans)  # the replay is refused on its timestamp, before any hashing
-    checks = sorted(spans)[1:]
-    assert replay < 5000 < min(checks)
+    # the cycle figure: a check runs in steps (PA2 high spans) between control updates; checks
+    # never overlap (one frame is held at a time), so the spans in time order chunk into checks
+    spans = sorted(marks[2])
+    n_signed = sum(1 for _, d in sched if d[2] & 1)
+    replays = [s for s in spans if s[1] < 5000]  # refused on its timestamp, before any hashing
+    assert len(replays) == 1
+    steps = [s for s in spans if s[1] >= 5000]
+    n_checks = n_signed - 1
+    assert len(steps) % n_checks == 0 and len(steps) // n_checks >= 2
+    k = len(steps) // n_checks
+    groups = [steps[i:i + k] for i in range(0, len(steps), k)]
+    checks = sorted(sum(w for _, w in g) for g in groups)
+    latency = sorted(g[-1][0] + g[-1][1] - g[0][0] for g in groups)  # first step to verdict
+    replay = replays[0][1]
     upd = [w for _, w in marks[0]]
     # no check runs inside a control update or delays the next one
     rises = sorted(r for r, _ in marks[0])
@@ -95,8 +103,11 @@ def test_signed_commands_on_the_mcu(harness, mav):
     fig = {
         "what": "one MAVLink 2 signature check on the ATmega2560 at 16 MHz (simavr): SHA-256 over "
                 "key + header + payload + CRC + link id + timestamp (2 blocks), compare, timestamp "
-                "rules; marker PA2 high span",
-        "checks": len(checks),
+                "rules; sum of the check's steps (marker PA2 high spans)",
+        "checks": len(checks), "steps_per_check": k,
+        "step_cycles_max": max(w for _, w in steps),
+        "latency_ms_median": round(statistics.median(latency) / F_CPU * 1e3, 2),
+        "latency_ms_max": round(max(latency) / F_CPU * 1e3, 2),
         "cycles_min": min(checks), "cycles_median": int(statistics.median(checks)),
         "cycles_max": max(checks),
         "ms_max": round(max(checks) / F_CPU * 1e3, 3),
@@ -114,11 +125,14 @@ def test_signed_commands_on_the_mcu(harness, mav):
     (out / "signing.json").write_text(json.dumps(fig, indent=2) + "\n")
     (out / "signing.md").write_text(
         "# Cost of verifying one signed frame (ATmega2560, 16 MHz, simavr)\n\n"
-        "| checks | cycles min / median / max | ms max | firmware's own count (last) | "
+        "| checks | steps per check, step max (cycles) | check cycles min / median / max | "
+        "check ms max | first step to verdict ms median / max | firmware's own count (last) | "
         "control update max (cycles) | overruns | stack free B | static RAM B |\n"
-        "|---|---|---|---|---|---|---|---|\n"
-        f"| {fig['checks']} | {fig['cycles_min']} / {fig['cycles_median']} / {fig['cycles_max']}"
-        f" | {fig['ms_max']} | {fig['status_sig_cycles_last']} | "
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+        f"| {fig['checks']} | {k}, {fig['step_cycles_max']} | "
+        f"{fig['cycles_min']} / {fig['cycles_median']} / {fig['cycles_max']}"
+        f" | {fig['ms_max']} | {fig['latency_ms_median']} / {fig['latency_ms_max']} | "
+        f"{fig['status_sig_cycles_last']} | "
         f"{fig['control_update_cycles_max']} | {fig['overruns']} | {fig['stack_free_bytes']} | "
         f"{fig['ram_static_bytes']} |\n\n"
         "Refused in the run: unsigned 1, wrong key 1, replay 1 (all counted in SCOUT_STATUS).\n")
