@@ -1,0 +1,274 @@
+"""Repeated trajectories on the simulated robot, watched for what robustness means: the base of
+the garbage, reset and long-run checks.
+
+A `Soak` drives scout_hil's HostClient on simulated time (uart="stream": deterministic) through
+cycles of upload -> START -> DONE -> STOP with line_traj there and back (each cycle starts where
+the previous one ended), and records from everything the firmware sends:
+- resets: the bridge's reset events and the firmware's boot clock going back;
+- heartbeat and telemetry gaps (longest interval between two of the firmware's frames);
+- every telemetry q_des of a run against the host's own interpolation of the waypoints it meant
+  to send (a corrupted waypoint taken would show here; the upload's CRC is checked too);
+- the firmware's counters (rx_bad, rx_overflow, rx_ignored, tx_dropped, link_losses, overruns),
+  summed over wrap-arounds of their 16 bits and over reboots;
+- the stack high-water mark (SCOUT_STATUS.stack_free) after every cycle;
+- cycles that did not reach DONE in time (a stuck state machine).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+COUNTERS = ("rx_bad", "rx_overflow", "rx_ignored", "tx_dropped", "link_losses", "overruns")
+STATE_BOOT, STATE_IDLE, STATE_RUNNING, STATE_HOLD, STATE_DONE = 0, 2, 3, 4, 5
+FLAG_ATTACHED, FLAG_HOLD_LINK, FLAG_WARM_RESUME = 1, 16, 512
+ERR_FAR = 7                  # SCOUT_CMD_ERR_FAR: a joint too far from waypoint 0
+DONE_MARGIN_S = 3.0          # a cycle not DONE this long after its last waypoint is stuck
+
+
+def line_cycle_items():
+    """line_traj (20 waypoints, 3 s, both arms) and the same way back."""
+    from scout_hil.experiment import line_waypoints
+    there = line_waypoints()
+    times = [t for t, _, _ in there]
+    back = [(t, q, ff) for t, (_, q, ff) in zip(times, reversed(there))]
+    return there, back
+
+
+def q_des_reference(items, t_ms: np.ndarray) -> np.ndarray:
+    """The desired angles [1e-4 rad] at trajectory times t_ms: linear between waypoints, the
+    first / last waypoint outside (firmware/PROTOCOL.md 5a)."""
+    ts = np.array([t for t, _, _ in items], dtype=float)
+    Q = np.array([q for _, q, _ in items], dtype=float)
+    return np.stack([np.interp(t_ms, ts, Q[:, c]) for c in range(Q.shape[1])], axis=1)
+
+
+@dataclass
+class SoakReport:
+    cycles: int = 0
+    cycles_done: int = 0
+    uploads_ok: int = 0
+    uploads_failed: list = field(default_factory=list)     # error texts
+    stuck: list = field(default_factory=list)              # cycle index, what was seen
+    interrupted_by_reset: int = 0                          # runs a reset ended (expected)
+    approaches: int = 0                                    # moves back to a start (after resets)
+    holds_link: int = 0                                    # HOLD on host-heartbeat loss, resumed
+    resets_bridge: list = field(default_factory=list)      # (t, kind, MCUSR)
+    resets_seen_by_host: list = field(default_factory=list)  # t of every boot clock going back
+    hb_gap_max_s: float = 0.0
+    tel_gap_max_s: float = 0.0
+    telemetry: int = 0
+    q_des_checked: int = 0
+    q_des_err_max: float = 0.0                             # 1e-4 rad counts
+    crc_mismatch: int = 0
+    counters: dict = field(default_factory=lambda: {k: 0 for k in COUNTERS})
+    stack_free: list = field(default_factory=list)         # after each cycle
+    sim_s: float = 0.0
+    wall_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["hb_gap_max_s"] = round(self.hb_gap_max_s, 4)
+        d["tel_gap_max_s"] = round(self.tel_gap_max_s, 4)
+        d["sim_s"] = round(self.sim_s, 3)
+        d["wall_s"] = round(self.wall_s, 2)
+        d["stack_free_min"] = min(self.stack_free) if self.stack_free else None
+        d["stack_growth_bytes"] = (self.stack_free[0] - min(self.stack_free)
+                                   if self.stack_free else None)
+        return d
+
+
+class Soak:
+    """client: a scout_hil HostClient on a SimSerial (or a wrapper of one); sim: its HilSim."""
+
+    def __init__(self, client, sim):
+        self.cl = client
+        self.sim = sim
+        self.rep = SoakReport()
+        self._last_status = None
+        self._last_hb_t = None
+        self._last_tel_t = None
+        self._boot_ms = None
+        self._tel_seen = 0
+        self._hb_seen = 0
+        self._st_seen = 0
+        self.items = None                   # the trajectory the current run follows
+        self.wall0 = time.perf_counter()
+        self.on_start = None                # callable(soak, items) right after START is taken
+
+    # -- watching ------------------------------------------------------------------------
+    def observe(self) -> None:
+        """Take in what arrived since the last call."""
+        cl, r = self.cl, self.rep
+        for t, msg in cl.heartbeats_rx[self._hb_seen:]:
+            if self._last_hb_t is not None:
+                r.hb_gap_max_s = max(r.hb_gap_max_s, t - self._last_hb_t)
+            self._last_hb_t = t
+        self._hb_seen = len(cl.heartbeats_rx)
+        for tel in cl.telemetry[self._tel_seen:]:
+            m = tel.msg
+            if self._boot_ms is not None and m.time_boot_ms < self._boot_ms:   # rebooted
+                r.resets_seen_by_host.append(round(tel.t, 4))
+                self._last_tel_t = None
+            self._boot_ms = m.time_boot_ms
+            if self._last_tel_t is not None:
+                r.tel_gap_max_s = max(r.tel_gap_max_s, tel.t - self._last_tel_t)
+            self._last_tel_t = tel.t
+            r.telemetry += 1
+            if self.items is not None and m.state in (STATE_RUNNING, STATE_DONE):
+                want = q_des_reference(self.items, np.array([m.traj_time_ms], dtype=float))[0]
+                err = float(np.max(np.abs(np.array(m.q_des, dtype=float) - want)))
+                r.q_des_err_max = max(r.q_des_err_max, err)
+                r.q_des_checked += 1
+        self._tel_seen = len(cl.telemetry)
+        for st in cl.statuses[self._st_seen:]:
+            prev = self._last_status
+            rebooted = prev is not None and st.time_boot_ms < prev.time_boot_ms
+            if rebooted and not r.resets_seen_by_host or \
+                    rebooted and r.resets_seen_by_host[-1] < self.cl.now() - 1.5:
+                r.resets_seen_by_host.append(round(self.cl.now(), 4))
+            for k in COUNTERS:
+                new = int(getattr(st, k))
+                old = 0 if prev is None or rebooted else int(getattr(prev, k))
+                r.counters[k] += (new - old) & 0xFFFF if k != "overruns" else max(0, new - old)
+            self._last_status = st
+        self._st_seen = len(cl.statuses)
+        r.resets_bridge = [(round(c / self.sim.bridge.f_cpu, 6), kind, mcusr)
+                           for c, kind, mcusr in self.sim.resets]
+
+    def pump_for(self, seconds: float) -> None:
+        end = self.cl.now() + seconds
+        while self.cl.now() < end:
+            self.cl.pump()
+        self.observe()
+
+    def last_telemetry(self):
+        return self.cl.telemetry[-1].msg if self.cl.telemetry else None
+
+    # -- one cycle -----------------------------------------------------------------------
+    def cycle(self, items, traj_id: int) -> bool:
+        """Upload, START, wait for DONE (resuming a hold on heartbeat loss), STOP. True when the
+        trajectory ran to DONE."""
+        from scout_hil.mavclient import ClientError
+        cl, r = self.cl, self.rep
+        r.cycles += 1
+        resets0 = len(r.resets_seen_by_host)
+        if not self._upload(items, traj_id):
+            return False
+        ack = self._start(traj_id)
+        if ack is not None and ack.result == ERR_FAR and self.approach(items[0][1], traj_id + 50000):
+            if not self._upload(items, traj_id):
+                return False
+            ack = self._start(traj_id)
+        if ack is None or ack.result != 0:
+            if ack is not None:
+                r.stuck.append(f"cycle {r.cycles}: START refused (result {ack.result}, "
+                               f"state {ack.state})")
+            return False
+        if self.on_start is not None:
+            self.on_start(self, items)
+        self.observe()                      # what came before START is not this run's
+        self.items = items
+        n0 = len(cl.telemetry)
+        deadline = cl.now() + items[-1][0] / 1000.0 + DONE_MARGIN_S
+        done = False
+        while cl.now() < deadline:
+            cl.pump()
+            if len(cl.telemetry) == n0:
+                continue
+            m = cl.telemetry[-1].msg
+            n0 = len(cl.telemetry)
+            if m.state == STATE_DONE:
+                done = True
+                break
+            if m.state == STATE_HOLD and m.flags & FLAG_HOLD_LINK:
+                r.holds_link += 1
+                deadline += 1.0
+                try:
+                    cl.command("RESUME")
+                except ClientError:
+                    pass
+            elif m.state not in (STATE_RUNNING, STATE_HOLD):
+                break
+        self.observe()
+        if not done and len(r.resets_seen_by_host) > resets0:
+            r.interrupted_by_reset += 1
+        elif not done:
+            last = self.last_telemetry()
+            r.stuck.append(f"cycle {r.cycles}: no DONE (last state "
+                           f"{None if last is None else last.state}, t {cl.now():.2f} s)")
+        else:
+            r.cycles_done += 1
+        try:
+            cl.command("STOP")
+        except ClientError as e:
+            r.stuck.append(f"cycle {r.cycles}: STOP not acknowledged ({e})")
+        self.items = None
+        self.pump_for(0.05)
+        if self._last_status is not None and self._last_status.stack_free:
+            r.stack_free.append(int(self._last_status.stack_free))
+        return done
+
+    def _upload(self, items, traj_id: int) -> bool:
+        from scout_hil.mavclient import ClientError, traj_crc
+        r = self.rep
+        try:
+            crc = self.cl.upload(items, traj_id=traj_id)
+        except ClientError as e:
+            r.uploads_failed.append(f"cycle {r.cycles}: {e}")
+            if "CRC" in str(e):
+                r.crc_mismatch += 1
+            self.observe()
+            return False
+        if crc != traj_crc(items):
+            r.crc_mismatch += 1
+        r.uploads_ok += 1
+        return True
+
+    def _start(self, traj_id: int):
+        from scout_hil.mavclient import ClientError
+        try:
+            return self.cl.command("START", traj_id=traj_id)
+        except ClientError as e:
+            self.rep.stuck.append(f"cycle {self.rep.cycles}: START not acknowledged ({e})")
+            return None
+
+    def approach(self, q_target, traj_id: int, seconds: float = 2.0) -> bool:
+        """Move from the measured angles to q_target (after a reset left the arms mid-way)."""
+        from scout_hil.mavclient import ClientError
+        self.pump_for(0.1)
+        last = self.last_telemetry()
+        if last is None:
+            return False
+        items = [(0, tuple(last.q), (0,) * 6), (int(seconds * 1000), tuple(q_target), (0,) * 6)]
+        try:
+            self.cl.upload(items, traj_id=traj_id)
+            if self.cl.command("START", traj_id=traj_id).result != 0:
+                return False
+        except ClientError:
+            return False
+        self.rep.approaches += 1
+        self.pump_for(seconds + 0.3)
+        try:
+            self.cl.command("STOP")
+        except ClientError:
+            return False
+        return True
+
+    def run(self, cycles: int | None = None, sim_seconds: float | None = None,
+            first_id: int = 100) -> SoakReport:
+        """Cycles there and back until `cycles` ran or `sim_seconds` of simulated time passed."""
+        there, back = line_cycle_items()
+        k = 0
+        while (cycles is None or k < cycles) and \
+                (sim_seconds is None or self.cl.now() < sim_seconds):
+            self.cycle(there if k % 2 == 0 else back, first_id + k)
+            k += 1
+        return self.finish()
+
+    def finish(self) -> SoakReport:
+        self.observe()
+        self.rep.sim_s = self.cl.now()
+        self.rep.wall_s = time.perf_counter() - self.wall0
+        return self.rep
