@@ -169,6 +169,7 @@ class FaultProxy:
         tty.setraw(self.target)
         os.set_blocking(self.master, False)
         self.error: BaseException | None = None
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="fault-proxy", daemon=True)
         self._thread.start()
@@ -178,18 +179,22 @@ class FaultProxy:
             while not self._stop.is_set():
                 r, _, _ = select.select([self.master, self.target], [], [], 0.002)
                 now = time.monotonic()
-                for fd, inj in ((self.master, self.up), (self.target, self.down)):
-                    if fd in r:
-                        try:
-                            inj.push(os.read(fd, 4096), now)
-                        except (BlockingIOError, InterruptedError):
-                            pass
-                        except OSError:         # the client closed its end: wait for the next
-                            pass
-                self._send(self.target, self.up.pop_due(now))
-                self._send(self.master, self.down.pop_due(now))
+                with self._lock:
+                    self._relay(r, now)
         except BaseException as e:              # noqa: BLE001 - reported through .error
             self.error = e
+
+    def _relay(self, r, now: float) -> None:
+        for fd, inj in ((self.master, self.up), (self.target, self.down)):
+            if fd in r:
+                try:
+                    inj.push(os.read(fd, 4096), now)
+                except (BlockingIOError, InterruptedError):
+                    pass
+                except OSError:         # the client closed its end: wait for the next
+                    pass
+        self._send(self.target, self.up.pop_due(now))
+        self._send(self.master, self.down.pop_due(now))
 
     def _send(self, fd: int, data: bytes) -> None:
         view = memoryview(data)
@@ -204,6 +209,11 @@ class FaultProxy:
 
     def counts(self) -> dict:
         return {"up": dict(self.up.counts), "down": dict(self.down.counts)}
+
+    def set_faults(self, up: FaultSpec, down: FaultSpec) -> None:
+        """New rates from now on (bytes already queued keep their fate); counts restart."""
+        with self._lock:
+            self.up, self.down = FaultInjector(up), FaultInjector(down)
 
     def close(self) -> None:
         self._stop.set()

@@ -15,6 +15,7 @@ COMMANDS = [
     "scout_host.monitor",        # monitor
     "scout_host.flash",          # flash
     "scout_host.calibrate",      # calibrate
+    "scout_host.signing_cmd",    # signing keygen | setup | off
     "scout_host.studies.cli",
 ]
 

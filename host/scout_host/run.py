@@ -301,8 +301,9 @@ class Runner:
         ack = self.command(self.m.SCOUT_CMD_START, res.traj_id)
         if ack.result != self.m.SCOUT_CMD_ACCEPTED:
             from .link.connection import result_text
+            hint = self.link.auth_hint() if ack.result == self.m.SCOUT_CMD_ERR_AUTH else ""
             raise RunFailed("start_refused", f"the firmware refused START: "
-                            f"{result_text(self.m, 'SCOUT_CMD_RESULT', ack.result)}")
+                            f"{result_text(self.m, 'SCOUT_CMD_RESULT', ack.result)}{hint}")
         self.started = True
         self.progress = progress
         self.rec.set_phase(phase, reference, active)

@@ -4,6 +4,7 @@ command when no port is given; the command-line options every robot command shar
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from .cli import UserError
@@ -11,6 +12,7 @@ from .link import DialectError, Link, LinkError
 from .simulator import Simulator, SimulatorError
 
 DEFAULT_BAUD = 115200
+SIGN_KEY_ENV = "SCOUT_SIGN_KEY"
 
 
 def add_link_args(p: argparse.ArgumentParser) -> None:
@@ -31,6 +33,10 @@ def add_link_args(p: argparse.ArgumentParser) -> None:
                    help="simulator speed, times real time (default 1)")
     g.add_argument("--sim-numbers", choices=("study", "datasheet"), default="study",
                    help="simulated servos: the study's stall torques / speeds or the datasheet's")
+    g.add_argument("--sign-key", metavar="FILE", default=os.environ.get(SIGN_KEY_ENV),
+                   help="sign every command with the key in FILE (64 hex digits; MAVLink 2 "
+                        f"signing), for a robot provisioned with `scout-host signing setup` "
+                        f"(default ${SIGN_KEY_ENV})")
     g.add_argument("--elf", metavar="FILE", help="firmware ELF for the simulator "
                                                  "(default build/firmware/scout.elf)")
 
@@ -60,6 +66,13 @@ class Session:
     def __enter__(self) -> "Session":
         a = self.args
         try:
+            key = None
+            if getattr(a, "sign_key", None):
+                from .link.signing import KeyFileError, load_key
+                try:
+                    key = load_key(a.sign_key)
+                except KeyFileError as e:
+                    raise UserError(str(e)) from None
             port = a.port
             if self.simulated:
                 log = self.log_dir / "sim.log" if self.log_dir else None
@@ -68,7 +81,7 @@ class Session:
                                      pace=a.sim_pace, log_path=log)
                 port = self.sim.start()
                 self.say(f"simulator: {self.sim.describe()}")
-            self.link = Link(port, a.baud)
+            self.link = Link(port, a.baud, sign_key=key)
             if self.recorder is not None:
                 self.recorder.attach(self.link)
             self.firmware = self.link.connect(a.connect_timeout)

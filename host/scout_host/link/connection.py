@@ -94,7 +94,8 @@ def _open_serial(port: str, baud: int):
 class Link:
     """One open port speaking the Scout dialect."""
 
-    def __init__(self, port: str, baud: int = 115200, *, hb_period: float = HB_PERIOD_S):
+    def __init__(self, port: str, baud: int = 115200, *, hb_period: float = HB_PERIOD_S,
+                 sign_key: bytes | None = None):
         self.mavlink = dialect.load()
         self.port = port
         self.baud = baud
@@ -112,6 +113,10 @@ class Link:
         self._fd = self._ser.fileno()
         self.mav = self.mavlink.MAVLink(self._Writer(self), HOST_SYSID, HOST_COMPID)
         self.mav.robust_parsing = True
+        self.signing = sign_key is not None    # every frame we send signed (section 9)
+        if sign_key is not None:
+            from .signing import enable
+            enable(self.mav, sign_key)
         try:
             self._ser.reset_input_buffer()   # bytes nobody read while we were away are stale
         except Exception:
@@ -245,6 +250,10 @@ class Link:
         elif s.rx_frames == 0:
             why = (f"{s.rx_bytes} bytes but no valid MAVLink frame ({s.invalid_frames} invalid): "
                    f"not MAVLink, or not at {self.baud} baud")
+        elif hb and s.invalid_frames > s.rx_frames:
+            why = (f"MAVLink HEARTBEATs from {sorted(hb)} but no SCOUT_STATUS, and more invalid "
+                   f"frames ({s.invalid_frames}) than valid ones ({s.rx_frames}): the link is "
+                   "corrupting frames (cable, radio, baud rate?)")
         elif hb:
             why = (f"MAVLink HEARTBEATs from {sorted(hb)} but no SCOUT_STATUS "
                    f"({s.invalid_frames} frames with a bad CRC): another MAVLink device, or "
@@ -252,6 +261,19 @@ class Link:
         else:
             why = f"{s.rx_frames} MAVLink frames but no HEARTBEAT"
         raise LinkError(f"no Scout firmware on {self.port} within {timeout:g} s: {why}")
+
+    def auth_hint(self) -> str:
+        """Why a protected command may have been refused: the firmware wants signed frames."""
+        st = self.target.status if self.target else None
+        if st is None or not getattr(st, "signing", 0):
+            return ""
+        if getattr(st, "signing", 0) == 2:
+            return (" (the firmware's signing key record is unreadable: it refuses every "
+                    "protected frame until EEPROM 0x200..0x27F is erased, firmware/PROTOCOL.md 9)")
+        if not self.signing:
+            return (" (the firmware has a signing key and takes commands only signed with it: "
+                    "pass --sign-key FILE)")
+        return " (the firmware has a signing key: is --sign-key the key it holds?)"
 
     def firmware_silent_for(self) -> float:
         return time.monotonic() - (self.last_fw_hb or self.last_rx)

@@ -32,9 +32,8 @@ def _pid(name: str) -> bytes:
     return name.encode("ascii")[:16]
 
 
-def get(link, name: str, timeout: float = TIMEOUT_S, retries: int = RETRIES) -> float:
-    m = link.mavlink
-    msg = m.MAVLink_param_request_read_message(link.target.sysid, link.target.compid, _pid(name), -1)
+def _ask(link, msg, name: str, timeout: float, retries: int):
+    """Send msg until the PARAM_VALUE of `name` answers it (retries counted, RTT kept)."""
     for attempt in range(retries + 1):
         if attempt:
             link.stats.retries += 1
@@ -46,6 +45,12 @@ def get(link, name: str, timeout: float = TIMEOUT_S, retries: int = RETRIES) -> 
             return float(v.param_value)
     raise ParamError(f"parameter {name}: no answer after {retries + 1} tries: no such parameter "
                      "(list them with `scout-host params get`)")
+
+
+def get(link, name: str, timeout: float = TIMEOUT_S, retries: int = RETRIES) -> float:
+    m = link.mavlink
+    msg = m.MAVLink_param_request_read_message(link.target.sysid, link.target.compid, _pid(name), -1)
+    return _ask(link, msg, name, timeout, retries)
 
 
 def get_all(link, timeout: float = 3.0) -> dict[str, float]:
@@ -91,22 +96,12 @@ def set(link, name: str, value: float, timeout: float = TIMEOUT_S, retries: int 
         raise ParamError(f"{name} = {value}: not a finite number")
     msg = m.MAVLink_param_set_message(link.target.sysid, link.target.compid, _pid(name), value,
                                       m.MAV_PARAM_TYPE_REAL32)
-    for attempt in range(retries + 1):
-        if attempt:
-            link.stats.retries += 1
-        t0 = time.monotonic()
-        link.send(msg)
-        v = link.wait_for(lambda x: x.get_type() == "PARAM_VALUE" and _name(x) == name, timeout)
-        if v is not None:
-            link.stats.rtt.append(time.monotonic() - t0)
-            now = float(v.param_value)
-            if now != as_float32(value):
-                raise ParamError(f"the firmware refused {name} = {value:g} and kept {now:g} (out of "
-                                 "range, inconsistent with the other channel parameters, or a run "
-                                 "is in progress)")
-            return now
-    raise ParamError(f"parameter {name}: no answer after {retries + 1} tries: no such parameter "
-                     "(list them with `scout-host params get`)")
+    now = _ask(link, msg, name, timeout, retries)
+    if now != as_float32(value):
+        raise ParamError(f"the firmware refused {name} = {value:g} and kept {now:g} (out of "
+                         "range, inconsistent with the other channel parameters, or a run "
+                         f"is in progress){link.auth_hint()}")
+    return now
 
 
 def select(names, patterns) -> list[str]:

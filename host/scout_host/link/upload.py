@@ -79,7 +79,8 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             continue
         # SCOUT_TRAJ_ACK
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
-            raise UploadRejected(reject_text(m, msg, count))
+            hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
+            raise UploadRejected(reject_text(m, msg, count) + hint)
         crc = enc.crc()
         if msg.crc != crc:
             raise UploadRejected(f"the firmware stored a trajectory whose CRC {msg.crc:#06x} differs "
