@@ -82,7 +82,8 @@ class SoakReport:
 class Soak:
     """client: a scout_hil HostClient on a SimSerial (or a wrapper of one); sim: its HilSim."""
 
-    def __init__(self, client, sim):
+    def __init__(self, client, sim, trim: bool = False):
+        self.trim = trim                    # drop the client's frames once looked at (long runs)
         self.cl = client
         self.sim = sim
         self.rep = SoakReport()
@@ -136,6 +137,11 @@ class Soak:
         self._st_seen = len(cl.statuses)
         r.resets_bridge = [(round(c / self.sim.bridge.f_cpu, 6), kind, mcusr)
                            for c, kind, mcusr in self.sim.resets]
+        if self.trim:
+            cl.frames.clear()
+            del cl.telemetry[:-1], cl.heartbeats_rx[:-1], cl.statuses[:-1]
+            self._tel_seen, self._hb_seen, self._st_seen = (
+                len(cl.telemetry), len(cl.heartbeats_rx), len(cl.statuses))
 
     def pump_for(self, seconds: float) -> None:
         end = self.cl.now() + seconds

@@ -1,0 +1,158 @@
+"""The robustness table: one row per check (load held, faults injected, inputs tried, what was
+lost, and whether that is as required), from the sections' results."""
+from __future__ import annotations
+
+Q_DES_TOL = 1.0            # counts of 1e-4 rad: the firmware's float interpolation vs ours
+PULSE_JUMP_TOL_US = 1.0    # a warm resume restarts the pre-reset pulses exactly (0.5 us ticks)
+
+
+def _row(test, load, faults, inputs, lost, ok, note=""):
+    return {"test": test, "load": load, "faults": faults, "inputs": inputs, "lost": lost,
+            "ok": bool(ok), "note": note}
+
+
+def _counters(c: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in c.items() if v)
+
+
+def garbage_row(g: dict) -> dict:
+    ok = (not g["resets_bridge"] and not g["resets_seen_by_host"] and g["crc_mismatch"] == 0
+          and g["q_des_err_max"] <= Q_DES_TOL and g["hb_gap_max_s"] <= 1.2 and not g["stuck"]
+          and g["counters"]["rx_bad"] + g["counters"]["rx_overflow"] > 0)
+    return _row(
+        "garbage on the wire",
+        f"{g['cycles']} trajectories there and back, {g['sim_s']:.0f} s simulated",
+        f"{g['random_bytes']} random bytes at {100 * g['share_of_wire']:.0f} % of the wire, "
+        f"{g['flipped_frames']} host frames sent bit-flipped first",
+        f"{g['random_bytes']} B + {g['flipped_frames']} frames",
+        f"resets {len(g['resets_bridge'])}; corrupted waypoints taken 0 of {g['q_des_checked']} "
+        f"telemetry checked (max q_des deviation {g['q_des_err_max']:.2f} e-4 rad, CRC "
+        f"mismatches {g['crc_mismatch']}); uploads failed {len(g['uploads_failed'])}; holds on "
+        f"heartbeat loss {g['holds_link']} (resumed); firmware heartbeat gap max "
+        f"{g['hb_gap_max_s']} s",
+        ok, f"firmware counted: {_counters(g['counters'])}")
+
+
+def fault_rows(f: dict) -> list:
+    rows = []
+    for r in f["rows"]:
+        run = r.get("run") or {}
+        clear = all(isinstance(x, str) and x for x in r["failed"])
+        q_ok = run.get("q_des_err_max") is None or run["q_des_err_max"] <= Q_DES_TOL
+        ok = clear and q_ok and (r["rate"] > 0 or r["ok"] == r["trials"])
+        link = r.get("link", {})
+        up = r.get("upload_s_median")
+        rows.append(_row(
+            f"fault-injecting link, {100 * r['rate']:g} % of bytes",
+            f"{r['trials']} uploads of 20 waypoints (pace 1, load {r['load_avg_1min']})",
+            ", ".join(f"{k} {r['faults']['up'][k] + r['faults']['down'][k]}"
+                      for k in ("drop", "corrupt", "duplicate", "reorder", "delay")),
+            f"{r['faults']['up']['bytes']} B up, {r['faults']['down']['bytes']} B down",
+            f"uploads OK {r['ok']}/{r['trials']} (CRC equal), median {up if up is None else round(up, 3)} s; "
+            f"failed with a clear error {len(r['failed'])}; telemetry "
+            f"{run.get('telemetry', '-')}/{run.get('telemetry_expected', '-')} in the check run",
+            ok, f"host link: retries {link.get('retries')}, invalid frames "
+                f"{link.get('invalid_frames')}, lost frames {link.get('lost_frames')}, RTT median "
+                f"{link.get('rtt_ms_median')} ms"))
+    return rows
+
+
+def resets_row(r: dict) -> dict:
+    per = r["resets"]
+    jumps = [x["pulse_jump_us_max"] for x in per if x["pulse_jump_us_max"] is not None]
+    gaps = [x["pulse_gap_ms_max"] for x in per if x["pulse_gap_ms_max"] is not None]
+    holding = sum(x["came_back_holding"] for x in per)
+    ok = (per and holding == len(per) and r["resets_detected_by_host"] == len(per) and jumps
+          and max(jumps) <= PULSE_JUMP_TOL_US and not r["stuck"])
+    kinds = {k: sum(x["kind"] == k for x in per) for k in ("pin", "watchdog")}
+    return _row(
+        "random resets", f"{r['cycles']} trajectories, {r['sim_s']:.0f} s simulated",
+        f"{len(per)} resets at seeded instants of runs ({kinds['pin']} pin, "
+        f"{kinds['watchdog']} watchdog), {sum(x['runt_pulses'] for x in per)} cut a pulse",
+        f"{len(per)} resets",
+        f"came back holding {holding}/{len(per)}; detected by the host {r['resets_detected_by_host']}; "
+        f"pulse width jump max {max(jumps) if jumps else None} us (ramp step max "
+        f"{r['normal_pulse_step_us_max']} us); runs lost to the reset {r['interrupted_by_reset']} "
+        f"(re-uploaded; moves back to start {r['approaches']})",
+        ok, f"longest interval without a pulse across a reset: {max(gaps) if gaps else None} ms "
+            "(issue 4 works on the gap after a warm reset)")
+
+
+def long_row(r: dict) -> dict:
+    from .longrun import verdict
+    bad = verdict(r)
+    return _row(
+        "long run", f"{r['cycles']} trajectories, {r['sim_s']:.0f} s simulated of "
+                    f"{r['sim_seconds_asked']:.0f} asked (wall {r['wall_s']:.0f} s)",
+        "none", f"{r['telemetry']} telemetry frames",
+        "; ".join(bad) if bad else
+        f"nothing: stack high-water {r['stack_free_min']} B free, growth "
+        f"{r['stack_growth_after_first_cycle']} B; telemetry gap max {r['tel_gap_max_s']} s "
+        f"(bound {r['tel_gap_bound_s']}); heartbeat gap max {r['hb_gap_max_s']} s; "
+        f"{r['cycles_done']}/{r['cycles']} cycles DONE", not bad)
+
+
+def bad_inputs_row(b: dict) -> dict:
+    wrong = {k: v for k, v in b["cases"].items() if v}
+    return _row(
+        "bad inputs", "offline and on the simulated firmware", "-",
+        f"{len(b['cases'])} cases ({', '.join(b['categories'])})",
+        (f"not as catalogued: {wrong}; " if wrong else "each gave its catalogued error, wrote "
+         "nothing; ") + f"parameters changed {b['params_changed'] or 'none'}",
+        not wrong and not b["params_changed"])
+
+
+def fuzz_row(f: dict) -> dict:
+    return _row("fuzzing (libFuzzer, ASan+UBSan)", f"{f.get('seconds')} s",
+                "coverage-guided mutations of frames", f"{f.get('executions')} executions",
+                f"crashes {f.get('crashes')}, leaks {f.get('leaks')}, timeouts {f.get('timeouts')}",
+                f.get("crashes") == 0 and f.get("leaks") == 0,
+                f"coverage edges {f.get('coverage_edges')}")
+
+
+def signing_row(s: dict) -> dict:
+    return _row("signed commands", "signed upload + run on the ATmega2560 (simavr)",
+                "unsigned, wrong key, replay", f"{s['checks']} signature checks",
+                f"refused {s['refused']}; overruns {s['overruns']}", s["overruns"] == 0,
+                f"verify cost median {s['cycles_median']} cycles ({s['ms_max']} ms max)")
+
+
+def table_rows(res: dict) -> list:
+    rows = []
+    if "fuzz" in res:
+        rows.append(fuzz_row(res["fuzz"]))
+    if "signing" in res:
+        rows.append(signing_row(res["signing"]))
+    if "garbage" in res:
+        rows.append(garbage_row(res["garbage"]))
+    if "faults" in res:
+        rows += fault_rows(res["faults"])
+    if "resets" in res:
+        rows.append(resets_row(res["resets"]))
+    if "long" in res:
+        rows.append(long_row(res["long"]))
+    if "bad_inputs" in res:
+        rows.append(bad_inputs_row(res["bad_inputs"]))
+    return rows
+
+
+def markdown(res: dict) -> str:
+    L = ["# Robustness (`make robustness`)", "",
+         f"Run {res['started']}, load average {res['load_avg_start']} at the start, "
+         f"{res['load_avg_end']} at the end (2 cores; wall-clock figures are noisy under load). "
+         "All on the real firmware ELF in simavr unless the row says otherwise.", "",
+         "| test | load held | faults injected | inputs tried | what was lost | as required | notes |",
+         "|---|---|---|---|---|---|---|"]
+    for r in res["table"]:
+        L.append(f"| {r['test']} | {r['load']} | {r['faults']} | {r['inputs']} | {r['lost']} | "
+                 f"{'yes' if r['ok'] else 'NO'} | {r['note']} |")
+    if "faults" in res:
+        L += ["", "## Upload through the fault-injecting link", "",
+              "| error rate (bytes, each direction) | success | median upload s | retries (all) |",
+              "|---|---|---|---|"]
+        for r in res["faults"]["rows"]:
+            L.append(f"| {100 * r['rate']:g} % | {r['ok']}/{r['trials']} | "
+                     f"{r['upload_s_median']} | {r.get('link', {}).get('retries')} |")
+        L += ["", "Failures say why (first of each rate): "] + [
+            f"- {100 * r['rate']:g} %: {r['failed'][0]}" for r in res["faults"]["rows"] if r["failed"]]
+    return "\n".join(L) + "\n"
