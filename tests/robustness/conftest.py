@@ -46,3 +46,20 @@ def fw(core, mav):
     f = HostFirmware(core, mav)
     f.boot()
     return f
+
+
+@pytest.fixture(scope="session")
+def sim_ready(firmware_build):
+    """The firmware ELF and the simulator bridge (scout_hil.start uses both)."""
+    run_make("hil-bridge")
+    return True
+
+
+@pytest.fixture
+def sim_pty(sim_ready):
+    """The simulated robot on a pty, paced to real time (for the wall-clock host)."""
+    import scout_hil
+    from scout_hil.experiment import robot_of, start_pose
+    run = scout_hil.start(uart="pty", pace=1.0, q0=start_pose(robot_of()))
+    yield run
+    run.stop()

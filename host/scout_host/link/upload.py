@@ -1,7 +1,9 @@
 """Trajectory upload, host side (count / request / item / ack, as firmware/PROTOCOL.md and the
 MAVLink mission protocol): the firmware asks for each item by seq; the host answers every
 request, resends COUNT when no request follows it, resends the last item when neither the next
-request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items.
+request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items. When
+the firmware abandons the upload on its own timeout (items lost on a noisy link; the loaded
+trajectory is then unchanged), the host starts it again from COUNT, up to MAX_RESTARTS times.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from .connection import LinkLost, result_text
 
 ITEM_TIMEOUT_S = 0.5        # PROTOCOL.md 5, host rules (the firmware re-requests after 250 ms)
 MAX_RETRIES = 5             # resends of COUNT or of the last ITEM before giving up
+MAX_RESTARTS = 2            # whole uploads again after the firmware's ERR_TIMEOUT
 CHANNELS = ("L1", "L2", "L3", "R1", "R2", "R3")
 
 
@@ -28,6 +31,7 @@ class UploadResult:
     seconds: float
     retries: int
     requests: int
+    restarts: int = 0
 
 
 def new_traj_id() -> int:
@@ -35,7 +39,7 @@ def new_traj_id() -> int:
 
 
 def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_S,
-           max_retries: int = MAX_RETRIES) -> UploadResult:
+           max_retries: int = MAX_RETRIES, max_restarts: int = MAX_RESTARTS) -> UploadResult:
     m = link.mavlink
     sysid, compid = link.target.sysid, link.target.compid
     traj_id = new_traj_id() if traj_id is None else traj_id
@@ -51,6 +55,7 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     sent_at = time.monotonic()
     tries = 0
     requests = 0
+    restarts = 0
 
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
@@ -78,6 +83,14 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             sent_at = time.monotonic()
             continue
         # SCOUT_TRAJ_ACK
+        if msg.result == m.SCOUT_TRAJ_ERR_TIMEOUT and restarts < max_restarts:
+            restarts += 1
+            link.stats.retries += 1
+            tries = 0
+            last_sent = count_msg
+            link.send(count_msg)
+            sent_at = time.monotonic()
+            continue
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
             hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
             raise UploadRejected(reject_text(m, msg, count) + hint)
@@ -86,7 +99,7 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             raise UploadRejected(f"the firmware stored a trajectory whose CRC {msg.crc:#06x} differs "
                                  f"from the host's {crc:#06x}: items were corrupted on the way")
         return UploadResult(traj_id, count, crc, time.monotonic() - t_start,
-                            link.stats.retries - retries0, requests)
+                            link.stats.retries - retries0, requests, restarts)
 
 
 def reject_text(m, ack, count: int) -> str:

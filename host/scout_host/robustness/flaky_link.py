@@ -57,6 +57,7 @@ def trial_rate(sim_port: str, rate: float, trials: int, seed: int, run_s: float 
             row["ok"] += 1
             row["upload_s"].append(round(res.seconds, 3))
             row["retries"].append(res.retries)
+            row.setdefault("restarts", []).append(res.restarts)
             last_ok = res.traj_id
         if last_ok is not None:
             row["run"] = run_check(link, items, last_ok, run_s)

@@ -34,17 +34,20 @@ class PulseLog:
 
     def around(self, cycle: int, f_cpu: int = 16_000_000) -> dict:
         """Per servo: last whole pulse before `cycle`, first after, the gap, any runt."""
-        out = {"jump_us": [], "gap_ms": [], "runt": []}
+        out = {"jump_us": [], "step_before_us": [], "gap_ms": [], "runt": []}
         for p in self.pulses:
             before = [x for x in p if x[0] < cycle and not x[2]]
             runt = [x for x in p if x[2] and abs(x[0] - cycle) < 0.03 * f_cpu]
             after = [x for x in p if x[0] > cycle]
             if not before or not after:
                 out["jump_us"].append(None)
+                out["step_before_us"].append(None)
                 out["gap_ms"].append(None)
                 out["runt"].append(bool(runt))
                 continue
             out["jump_us"].append(round(abs(after[0][1] - before[-1][1]), 3))
+            out["step_before_us"].append(round(abs(before[-1][1] - before[-2][1]), 3)
+                                         if len(before) > 1 else None)
             out["gap_ms"].append(round((after[0][0] - before[-1][0]) * 1e3 / f_cpu, 3))
             out["runt"].append(bool(runt))
         return out
@@ -112,6 +115,7 @@ def run_resets(n_resets: int = 10, *, seed: int = 3, elf=None) -> dict:
             per.append({
                 "t_s": round(cycle / f, 6), "kind": kind, "bridge_kind": bkind, "mcusr": mcusr,
                 "pulse_jump_us_max": max((x for x in p["jump_us"] if x is not None), default=None),
+                "pulse_jump_us": p["jump_us"], "pulse_step_before_us": p["step_before_us"],
                 "pulse_gap_ms_max": max((x for x in p["gap_ms"] if x is not None), default=None),
                 "runt_pulses": int(sum(p["runt"])),
                 "reset_cause": None if st is None else st.reset_cause,
