@@ -7,7 +7,7 @@ BUILD  := build
 ROBOT  ?= scout3
 DEB_PACKAGES := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1 libelf-dev avrdude pkg-config
 
-.PHONY: all setup deps venv demo test bench clean
+.PHONY: all setup deps venv demo test bench robustness clean
 all: firmware
 
 # Debian packages: installed only when one is missing (needs root, as on this project's machines).
@@ -51,6 +51,16 @@ bench: setup $(BENCH_TARGETS)
 	$(PY) -m scout_hil.law_bench --out $(BUILD)/bench
 	$(PY) -m scout_hil.bench
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
+
+# Robustness figures (issue 8): fuzzing, the signature cost, then garbage on the wire, the
+# fault-injecting link, random resets, the long run and the bad-input catalogue on the simulated
+# robot; one table in build/robustness/results.md and .json. ROBUST_ARGS e.g. --long-seconds 3600.
+ROBUST_FUZZ_SECONDS ?= 120
+ROBUST_ARGS ?=
+robustness: setup firmware hil-bridge
+	$(MAKE) fuzz FUZZ_SECONDS=$(ROBUST_FUZZ_SECONDS)
+	$(PY) -m pytest -q -p no:cacheprovider tests/robustness/test_signing_simavr.py
+	$(PY) -m scout_host.robustness --out $(BUILD)/robustness $(ROBUST_ARGS)
 
 clean:
 	rm -rf $(BUILD)

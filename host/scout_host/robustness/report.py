@@ -104,11 +104,13 @@ def bad_inputs_row(b: dict) -> dict:
 
 
 def fuzz_row(f: dict) -> dict:
+    tot = (f.get("source_coverage") or {}).get("total", {}).get("lines")
+    lines = f", line coverage {100 * tot['covered'] / tot['count']:.1f} %" if tot and tot["count"] else ""
     return _row("fuzzing (libFuzzer, ASan+UBSan)", f"{f.get('seconds')} s",
                 "coverage-guided mutations of frames", f"{f.get('executions')} executions",
                 f"crashes {f.get('crashes')}, leaks {f.get('leaks')}, timeouts {f.get('timeouts')}",
                 f.get("crashes") == 0 and f.get("leaks") == 0,
-                f"coverage edges {f.get('coverage_edges')}")
+                f"coverage edges {f.get('coverage_edges')}{lines}")
 
 
 def signing_row(s: dict) -> dict:
