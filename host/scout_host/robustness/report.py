@@ -121,21 +121,15 @@ def signing_row(s: dict) -> dict:
 
 
 def table_rows(res: dict) -> list:
+    """The rows of the sections present, in the issue's order (faults: one row per rate)."""
+    makers = [("fuzz", fuzz_row), ("signing", signing_row), ("garbage", garbage_row),
+              ("faults", fault_rows), ("resets", resets_row), ("long", long_row),
+              ("bad_inputs", bad_inputs_row)]
     rows = []
-    if "fuzz" in res:
-        rows.append(fuzz_row(res["fuzz"]))
-    if "signing" in res:
-        rows.append(signing_row(res["signing"]))
-    if "garbage" in res:
-        rows.append(garbage_row(res["garbage"]))
-    if "faults" in res:
-        rows += fault_rows(res["faults"])
-    if "resets" in res:
-        rows.append(resets_row(res["resets"]))
-    if "long" in res:
-        rows.append(long_row(res["long"]))
-    if "bad_inputs" in res:
-        rows.append(bad_inputs_row(res["bad_inputs"]))
+    for key, make in makers:
+        if key in res:
+            row = make(res[key])
+            rows += row if isinstance(row, list) else [row]
     return rows
 
 
