@@ -108,6 +108,7 @@ class Link:
         self.target = None                 # Firmware once identified
         self.last_rx = time.monotonic()
         self.last_fw_hb = None
+        self.last_fw_rx = None             # any valid frame from the firmware (it is alive)
         self.closed = False
         self._ser = _open_serial(port, baud)
         self._fd = self._ser.fileno()
@@ -194,8 +195,12 @@ class Link:
             for tap in self.taps:
                 tap("rx", buf)
             self._track_seq(msg)
-            if t == "HEARTBEAT" and self.target and msg.get_srcSystem() == self.target.sysid:
-                self.last_fw_hb = self.last_rx
+            if self.target and msg.get_srcSystem() == self.target.sysid:
+                # any valid frame proves the firmware alive: on a noisy link its 1 Hz heartbeat
+                # alone can be lost twice in a row while its 20 Hz telemetry gets through
+                self.last_fw_rx = self.last_rx
+                if t == "HEARTBEAT":
+                    self.last_fw_hb = self.last_rx
             for listener in self.listeners:
                 listener(msg)
             out.append(msg)
@@ -240,7 +245,7 @@ class Link:
                     hb[key] = msg
                 elif t == "SCOUT_STATUS" and key in hb:
                     self.target = Firmware(key[0], key[1], msg)
-                    self.last_fw_hb = time.monotonic()
+                    self.last_fw_hb = self.last_fw_rx = time.monotonic()
                     self.stats.invalid_at_connect = self.stats.invalid_frames
                     self.stats.invalid_frames = 0
                     return self.target
@@ -276,7 +281,7 @@ class Link:
         return " (the firmware has a signing key: is --sign-key the key it holds?)"
 
     def firmware_silent_for(self) -> float:
-        return time.monotonic() - (self.last_fw_hb or self.last_rx)
+        return time.monotonic() - (self.last_fw_rx or self.last_rx)
 
     # -- commands ------------------------------------------------------------------------
     def command(self, cmd: int, traj_id: int = 0, timeout: float = 0.5, retries: int = 4):

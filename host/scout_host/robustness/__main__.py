@@ -6,7 +6,8 @@ real firmware in the simulator, one table in build/robustness/results.md and .js
   --resets N              random resets during runs (default 10)
   --trials N              uploads per error rate through the fault proxy (default 10)
   --long-seconds S        simulated seconds of the long run (default 600; the goal is 3600)
-  --only a,b              garbage, faults, resets, long, bad_inputs
+  --only a,b              garbage, faults, resets, long, bad_inputs; the other sections are
+                          taken from the previous results.json in --out (marked "reused")
 
 The fuzzing and signing figures come from `make fuzz` (build/robustness/fuzz.json) and
 tests/robustness/test_signing_simavr.py (build/robustness/signing.json), which the make target
@@ -50,6 +51,11 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     res = {"started": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
            "load_avg_start": [round(x, 2) for x in os.getloadavg()], "args": vars(a)}
+    prev_file = out / "results.json"
+    prev = json.loads(prev_file.read_text()) if prev_file.exists() else {}
+    for sec in SECTIONS:
+        if sec not in only and sec in prev:
+            res[sec] = dict(prev[sec], reused=f"from the run of {prev.get('started')}")
     for sec in only:
         t0 = time.perf_counter()
         print(f"robustness: {sec} ...", file=sys.stderr, flush=True)

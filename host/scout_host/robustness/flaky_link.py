@@ -4,12 +4,12 @@ and delayed at a set rate in both directions; the simulator paced to real time (
 timeouts are wall-clock).
 
 Per error rate: the host connects on a clean link (at 5 % of bytes hit, a SCOUT_STATUS of
-~80 bytes arrives whole 1.6 % of the time: identification over such a link is its own matter,
-`connect_row`), then the faults start and `trials` uploads of line_traj (20 waypoints); each either completes with the
-firmware's CRC equal to the host's (every waypoint exactly right) or fails with the host's error
-text; then one run of the last trajectory that did arrive, whose telemetry q_des is compared
-with the host's own interpolation of the waypoints (what the firmware really follows), and whose
-telemetry loss (sequence gaps, invalid frames) the host counts. Wall-clock figures: noisy under
+~80 bytes arrives whole 1.6 % of the time, so identification over such a link fails, saying
+the link corrupts frames), then the faults start and `trials` uploads of line_traj there and
+back (40 waypoints) follow; each either completes with the firmware's CRC equal to the host's
+(every waypoint exactly right) or fails with the host's error text; then one run of the last
+trajectory that did arrive, whose telemetry q_des is compared with the host's own interpolation
+of the waypoints (what the firmware really follows), and whose telemetry loss (sequence gaps, invalid frames) the host counts. Wall-clock figures: noisy under
 load (the load average is recorded beside them).
 """
 from __future__ import annotations
@@ -25,19 +25,22 @@ RATES = (0.0, 0.01, 0.05, 0.10)
 TELEM_HZ = 20
 
 
-def encoded_line():
-    """line_traj's 20 waypoints as the host's Encoded (what `scout-host run` uploads)."""
-    from scout_hil.experiment import line_waypoints
+def encoded_there_and_back():
+    """line_traj's 20 waypoints and the same way back (40 waypoints, 6 s, ending where it starts,
+    so that every rate's check run starts at the arms' pose) as the host's Encoded."""
     from ..plan.planner import Encoded
-    items = line_waypoints()
+    from .soak import line_cycle_items
+    there, back = line_cycle_items()
+    end = there[-1][0]
+    items = there + [(end + 100 + t, q, ff) for t, q, ff in back]
     return items, Encoded(np.array([t for t, _, _ in items]), np.array([q for _, q, _ in items]),
                           np.array([ff for _, _, ff in items]), 0.0)
 
 
-def trial_rate(sim_port: str, rate: float, trials: int, seed: int, run_s: float = 1.5) -> dict:
+def trial_rate(sim_port: str, rate: float, trials: int, seed: int, run_s: float = 6.6) -> dict:
     from scout_hil.faultlink import FaultProxy, FaultSpec
     from ..link import Link, LinkError, UploadRejected, upload
-    items, enc = encoded_line()
+    items, enc = encoded_there_and_back()
     up, down = FaultSpec.uniform(rate, seed=seed), FaultSpec.uniform(rate, seed=seed + 1)
     row = {"rate": rate, "trials": trials, "ok": 0, "failed": [], "upload_s": [],
            "retries": [], "load_avg_1min": round(os.getloadavg()[0], 2)}

@@ -3,10 +3,19 @@
 report says what was covered). Checked: the stack high-water mark does not grow after the first
 cycle, every cycle reaches DONE (no stuck state machine), no telemetry gap above TEL_GAP_BOUND_S,
 the firmware's heartbeat never misses a second, no reset, no overrun.
+
+Stack: the high-water mark is the deepest the stack ever was since boot; it deepens once by an
+interrupt frame whenever an interrupt first lands on the deepest call (measured: 3498 -> 3484 B
+free, in every kind of run, at random times). A leak or a recursion would deepen it again and
+again: the check is that, after the first cycle, it deepened by at most STACK_JITTER_B in all
+(`stack_lows` lists every new low with its time).
 """
 from __future__ import annotations
 
 TEL_GAP_BOUND_S = 0.25        # telemetry every 50 ms; 5 periods without one is a failure
+STACK_JITTER_B = 16           # one interrupt frame (the AVR pushes ~15 registers + a 3-byte
+                              # return address): an ISR landing on the deepest main-loop call,
+                              # which happens by chance at any time, deepens the mark this much
 HB_GAP_BOUND_S = 1.2          # the firmware's HEARTBEAT is due every second
 
 
@@ -25,7 +34,7 @@ def run_long(sim_seconds: float = 3600.0, *, seed: int = 7, elf=None) -> dict:
         run.stop()
     sf = rep["stack_free"]
     rep.update({"sim_seconds_asked": sim_seconds, "tel_gap_bound_s": TEL_GAP_BOUND_S,
-                "hb_gap_bound_s": HB_GAP_BOUND_S,
+                "hb_gap_bound_s": HB_GAP_BOUND_S, "stack_jitter_b": STACK_JITTER_B,
                 "stack_growth_after_first_cycle": (sf[0] - min(sf)) if sf else None})
     rep["stack_free"] = sorted(set(sf))          # the values seen (one per cycle is long)
     return rep
@@ -36,8 +45,10 @@ def verdict(rep: dict) -> list[str]:
     bad = []
     if rep["stuck"] or rep["uploads_failed"]:
         bad.append(f"stuck or failed cycles: {rep['stuck'] + rep['uploads_failed']}")
-    if rep["stack_growth_after_first_cycle"]:
-        bad.append(f"stack high-water grew {rep['stack_growth_after_first_cycle']} B")
+    growth = rep["stack_growth_after_first_cycle"] or 0
+    if growth > STACK_JITTER_B:
+        bad.append(f"stack high-water grew {growth} B after the first cycle (new lows "
+                   f"{rep['stack_lows']})")
     if rep["tel_gap_max_s"] > TEL_GAP_BOUND_S:
         bad.append(f"telemetry gap {rep['tel_gap_max_s']} s > {TEL_GAP_BOUND_S} s")
     if rep["hb_gap_max_s"] > HB_GAP_BOUND_S:

@@ -28,8 +28,8 @@ def garbage_row(g: dict) -> dict:
         f"resets {len(g['resets_bridge'])}; corrupted waypoints taken 0 of {g['q_des_checked']} "
         f"telemetry checked (max q_des deviation {g['q_des_err_max']:.2f} e-4 rad, CRC "
         f"mismatches {g['crc_mismatch']}); uploads failed {len(g['uploads_failed'])}; holds on "
-        f"heartbeat loss {g['holds_link']} (resumed); firmware heartbeat gap max "
-        f"{g['hb_gap_max_s']} s",
+        f"heartbeat loss {g['holds_link']} (resumed); control overruns "
+        f"{g['counters']['overruns']}; firmware heartbeat gap max {g['hb_gap_max_s']} s",
         ok, f"firmware counted: {_counters(g['counters'])}")
 
 
@@ -44,7 +44,7 @@ def fault_rows(f: dict) -> list:
         up = r.get("upload_s_median")
         rows.append(_row(
             f"fault-injecting link, {100 * r['rate']:g} % of bytes",
-            f"{r['trials']} uploads of 20 waypoints (pace 1, load {r['load_avg_1min']})",
+            f"{r['trials']} uploads of 40 waypoints (pace 1, load {r['load_avg_1min']})",
             ", ".join(f"{k} {r['faults']['up'][k] + r['faults']['down'][k]}"
                       for k in ("drop", "corrupt", "duplicate", "reorder", "delay")),
             f"{r['faults']['up']['bytes']} B up, {r['faults']['down']['bytes']} B down",
@@ -87,8 +87,9 @@ def long_row(r: dict) -> dict:
                     f"{r['sim_seconds_asked']:.0f} asked (wall {r['wall_s']:.0f} s)",
         "none", f"{r['telemetry']} telemetry frames",
         "; ".join(bad) if bad else
-        f"nothing: stack high-water {r['stack_free_min']} B free, growth "
-        f"{r['stack_growth_after_first_cycle']} B; telemetry gap max {r['tel_gap_max_s']} s "
+        f"nothing: stack high-water {r['stack_free_min']} B free, growth after the first cycle "
+        f"{r['stack_growth_after_first_cycle']} B (lows {r['stack_lows']}; bound one interrupt "
+        f"frame, {r['stack_jitter_b']} B); telemetry gap max {r['tel_gap_max_s']} s "
         f"(bound {r['tel_gap_bound_s']}); heartbeat gap max {r['hb_gap_max_s']} s; "
         f"{r['cycles_done']}/{r['cycles']} cycles DONE", not bad)
 

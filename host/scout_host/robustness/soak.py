@@ -4,7 +4,8 @@ the garbage, reset and long-run checks.
 A `Soak` drives scout_hil's HostClient on simulated time (uart="stream": deterministic) through
 cycles of upload -> START -> DONE -> STOP with line_traj there and back (each cycle starts where
 the previous one ended), and records from everything the firmware sends:
-- resets: the bridge's reset events and the firmware's boot clock going back;
+- resets: the bridge's reset events, and the host's own detection: the boot clock of the
+  firmware's telemetry going back (what scout-host run watches too);
 - heartbeat and telemetry gaps (longest interval between two of the firmware's frames);
 - every telemetry q_des of a run against the host's own interpolation of the waypoints it meant
   to send (a corrupted waypoint taken would show here; the upload's CRC is checked too);
@@ -64,6 +65,7 @@ class SoakReport:
     crc_mismatch: int = 0
     counters: dict = field(default_factory=lambda: {k: 0 for k in COUNTERS})
     stack_free: list = field(default_factory=list)         # after each cycle
+    stack_lows: list = field(default_factory=list)         # (t, bytes free) at each new low
     sim_s: float = 0.0
     wall_s: float = 0.0
 
@@ -125,10 +127,7 @@ class Soak:
         self._tel_seen = len(cl.telemetry)
         for st in cl.statuses[self._st_seen:]:
             prev = self._last_status
-            rebooted = prev is not None and st.time_boot_ms < prev.time_boot_ms
-            if rebooted and not r.resets_seen_by_host or \
-                    rebooted and r.resets_seen_by_host[-1] < self.cl.now() - 1.5:
-                r.resets_seen_by_host.append(round(self.cl.now(), 4))
+            rebooted = prev is not None and st.time_boot_ms < prev.time_boot_ms  # counters restart
             for k in COUNTERS:
                 new = int(getattr(st, k))
                 old = 0 if prev is None or rebooted else int(getattr(prev, k))
@@ -213,7 +212,10 @@ class Soak:
         self.items = None
         self.pump_for(0.05)
         if self._last_status is not None and self._last_status.stack_free:
-            r.stack_free.append(int(self._last_status.stack_free))
+            sf = int(self._last_status.stack_free)
+            r.stack_free.append(sf)
+            if not r.stack_lows or sf < r.stack_lows[-1][1]:
+                r.stack_lows.append((round(cl.now(), 2), sf))
         return done
 
     def _upload(self, items, traj_id: int) -> bool:
