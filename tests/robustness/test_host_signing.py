@@ -67,3 +67,13 @@ def test_timestamps_follow_the_signing_epoch():
     # 10 us units since 2015-01-01: 2026 is about 11.9 years on
     years = timestamp_now() / 1e5 / 86400 / 365.25
     assert 11 < years < 40
+
+
+def test_signing_help_has_examples(capsys):
+    from scout_host.cli import main
+    for cmd in (["signing"], ["signing", "setup"]):
+        with pytest.raises(SystemExit) as e:
+            main([*cmd, "--help"])
+        assert e.value.code == 0
+        out = capsys.readouterr().out
+        assert "examples:" in out and "scout-host signing setup" in out and "--sign-key" in out

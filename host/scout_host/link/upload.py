@@ -2,8 +2,9 @@
 MAVLink mission protocol): the firmware asks for each item by seq; the host answers every
 request, resends COUNT when no request follows it, resends the last item when neither the next
 request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items. When
-the firmware abandons the upload on its own timeout (items lost on a noisy link; the loaded
-trajectory is then unchanged), the host starts it again from COUNT, up to MAX_RESTARTS times.
+the firmware abandons the upload (its own timeout: items lost on a noisy link; the loaded
+trajectory is then unchanged), or the resends of an item go unanswered, the host starts it again
+from COUNT, up to MAX_RESTARTS times in all.
 """
 from __future__ import annotations
 
@@ -57,12 +58,24 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     requests = 0
     restarts = 0
 
+    def restart():
+        nonlocal restarts, tries, last_sent, sent_at
+        restarts += 1
+        link.stats.retries += 1
+        tries = 0
+        last_sent = count_msg
+        link.send(count_msg)
+        sent_at = time.monotonic()
+
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
 
     while True:
         msg = link.wait_for(ours, timeout)
         if msg is None:
+            if tries >= max_retries and last_sent is not count_msg and restarts < max_restarts:
+                restart()                  # items lost until the firmware gave up: again
+                continue
             if tries >= max_retries:
                 what = "COUNT" if last_sent is count_msg else f"item {last_sent.seq}"
                 raise LinkLost(f"trajectory upload: no answer to {what} after {tries + 1} tries "
@@ -82,14 +95,11 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             link.send(last_sent)
             sent_at = time.monotonic()
             continue
-        # SCOUT_TRAJ_ACK
-        if msg.result == m.SCOUT_TRAJ_ERR_TIMEOUT and restarts < max_restarts:
-            restarts += 1
-            link.stats.retries += 1
-            tries = 0
-            last_sent = count_msg
-            link.send(count_msg)
-            sent_at = time.monotonic()
+        # SCOUT_TRAJ_ACK: the firmware abandoned the upload (its timeout, or it has none in progress
+        # for our id because its timeout ACK was lost): the loaded trajectory is unchanged, again
+        if msg.result in (m.SCOUT_TRAJ_ERR_TIMEOUT, m.SCOUT_TRAJ_ERR_NO_UPLOAD) and \
+                restarts < max_restarts:
+            restart()
             continue
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
             hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
