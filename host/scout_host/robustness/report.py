@@ -129,8 +129,11 @@ def table_rows(res: dict) -> list:
     rows = []
     for key, make in makers:
         if key in res:
-            row = make(res[key])
-            rows += row if isinstance(row, list) else [row]
+            made = make(res[key])
+            for row in made if isinstance(made, list) else [made]:
+                if res[key].get("reused"):
+                    row["note"] = f"{row['note']} ({res[key]['reused']})".strip()
+                rows.append(row)
     return rows
 
 
