@@ -1,7 +1,10 @@
 """Trajectory upload, host side (count / request / item / ack, as firmware/PROTOCOL.md and the
 MAVLink mission protocol): the firmware asks for each item by seq; the host answers every
 request, resends COUNT when no request follows it, resends the last item when neither the next
-request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items.
+request nor the ACK arrives, and checks the ACK's CRC against its own copy of the items. When
+the firmware abandons the upload (its own timeout: items lost on a noisy link; the loaded
+trajectory is then unchanged), or the resends of an item go unanswered, the host starts it again
+from COUNT, up to MAX_RESTARTS times in all.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ from .connection import LinkLost, result_text
 
 ITEM_TIMEOUT_S = 0.5        # PROTOCOL.md 5, host rules (the firmware re-requests after 250 ms)
 MAX_RETRIES = 5             # resends of COUNT or of the last ITEM before giving up
+MAX_RESTARTS = 2            # whole uploads again after the firmware's ERR_TIMEOUT
 CHANNELS = ("L1", "L2", "L3", "R1", "R2", "R3")
 
 
@@ -28,6 +32,7 @@ class UploadResult:
     seconds: float
     retries: int
     requests: int
+    restarts: int = 0
 
 
 def new_traj_id() -> int:
@@ -35,7 +40,7 @@ def new_traj_id() -> int:
 
 
 def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_S,
-           max_retries: int = MAX_RETRIES) -> UploadResult:
+           max_retries: int = MAX_RETRIES, max_restarts: int = MAX_RESTARTS) -> UploadResult:
     m = link.mavlink
     sysid, compid = link.target.sysid, link.target.compid
     traj_id = new_traj_id() if traj_id is None else traj_id
@@ -51,6 +56,16 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     sent_at = time.monotonic()
     tries = 0
     requests = 0
+    restarts = 0
+
+    def restart():
+        nonlocal restarts, tries, last_sent, sent_at
+        restarts += 1
+        link.stats.retries += 1
+        tries = 0
+        last_sent = count_msg
+        link.send(count_msg)
+        sent_at = time.monotonic()
 
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
@@ -58,6 +73,9 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     while True:
         msg = link.wait_for(ours, timeout)
         if msg is None:
+            if tries >= max_retries and last_sent is not count_msg and restarts < max_restarts:
+                restart()                  # items lost until the firmware gave up: again
+                continue
             if tries >= max_retries:
                 what = "COUNT" if last_sent is count_msg else f"item {last_sent.seq}"
                 raise LinkLost(f"trajectory upload: no answer to {what} after {tries + 1} tries "
@@ -77,15 +95,21 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             link.send(last_sent)
             sent_at = time.monotonic()
             continue
-        # SCOUT_TRAJ_ACK
+        # SCOUT_TRAJ_ACK: the firmware abandoned the upload (its timeout, or it has none in progress
+        # for our id because its timeout ACK was lost): the loaded trajectory is unchanged, again
+        if msg.result in (m.SCOUT_TRAJ_ERR_TIMEOUT, m.SCOUT_TRAJ_ERR_NO_UPLOAD) and \
+                restarts < max_restarts:
+            restart()
+            continue
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
-            raise UploadRejected(reject_text(m, msg, count))
+            hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
+            raise UploadRejected(reject_text(m, msg, count) + hint)
         crc = enc.crc()
         if msg.crc != crc:
             raise UploadRejected(f"the firmware stored a trajectory whose CRC {msg.crc:#06x} differs "
                                  f"from the host's {crc:#06x}: items were corrupted on the way")
         return UploadResult(traj_id, count, crc, time.monotonic() - t_start,
-                            link.stats.retries - retries0, requests)
+                            link.stats.retries - retries0, requests, restarts)
 
 
 def reject_text(m, ack, count: int) -> str:
