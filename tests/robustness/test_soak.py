@@ -25,7 +25,9 @@ def check_garbage(g, n_bytes):
     assert g["hb_gap_max_s"] <= 1.2             # the firmware's heartbeat kept its second
     assert g["stuck"] == [] and g["cycles_done"] >= 1
     c = g["counters"]
-    assert c["rx_bad"] > 0 and c["rx_overflow"] > 0 and c["overruns"] == 0
+    # what it dropped is counted: the garbage as bad frames (the 200 Hz firmware takes bytes every
+    # pass with slack, so its 128-byte ring need not overflow: rx_overflow is reported, not required)
+    assert c["rx_bad"] > 0 and c["overruns"] == 0
     # a bit-flipped frame is never taken: nothing valid-but-unexpected reached the handlers
     assert c["rx_ignored"] == 0
 

@@ -111,7 +111,7 @@ CASES = [
          E + "the firmware refused TELEM_RATE_HZ = 500 and kept 20 (out of range, inconsistent "
              "with the other channel parameters, or a run is in progress)", needs_robot=True),
     Case("param_not_integral", "parameter value", ("params", "set", "CTRL_PERIOD_MS", "12.5"), 2,
-         E + "the firmware refused CTRL_PERIOD_MS = 12.5 and kept 50 (out of range, inconsistent "
+         E + "the firmware refused CTRL_PERIOD_MS = 12.5 and kept 5 (out of range, inconsistent "
              "with the other channel parameters, or a run is in progress)", needs_robot=True),
     Case("param_inconsistent", "parameter value", ("params", "set", "L1_Q_MIN", "2"), 2,
          E + "the firmware refused L1_Q_MIN = 2 and kept -1.5708 (out of range, inconsistent "

@@ -4,23 +4,25 @@ report says what was covered). Checked: the stack high-water mark does not grow 
 cycle, every cycle reaches DONE (no stuck state machine), no telemetry gap above TEL_GAP_BOUND_S,
 the firmware's heartbeat never misses a second, no reset, no overrun.
 
-Stack: the high-water mark is the deepest the stack ever was since boot; it deepens once by an
-interrupt frame whenever an interrupt first lands on the deepest call (measured: 3498 -> 3484 B
-free, in every kind of run, at random times). A leak or a recursion would deepen it again and
-again: the check is that, after the first cycle, it deepened by at most STACK_JITTER_B in all
-(`stack_lows` lists every new low with its time).
+Stack: the high-water mark is the deepest the stack ever was since boot; it deepens whenever an
+interrupt first lands deeper in the main loop's calls than before, by up to the deepest an
+interrupt handler goes (measured: 3498 -> 3484 B free at 50 ms, 3696 -> 3678 B at 200 Hz, at
+random times). A leak or a recursion would deepen it again and again: the check is that, after
+the first cycle, it deepened in all by at most the handlers' worst depth, computed from the
+ELF's call tree (isr_stack.py; 35 B for the 200 Hz psa1g40q build). `stack_lows` lists every new
+low with its time.
 """
 from __future__ import annotations
 
+from .isr_stack import isr_stack_depth
+
 TEL_GAP_BOUND_S = 0.25        # telemetry every 50 ms; 5 periods without one is a failure
-STACK_JITTER_B = 16           # one interrupt frame (the AVR pushes ~15 registers + a 3-byte
-                              # return address): an ISR landing on the deepest main-loop call,
-                              # which happens by chance at any time, deepens the mark this much
 HB_GAP_BOUND_S = 1.2          # the firmware's HEARTBEAT is due every second
 
 
 def run_long(sim_seconds: float = 3600.0, *, seed: int = 7, elf=None) -> dict:
     import scout_hil
+    from scout_hil.api import DEFAULT_ELF
     from scout_hil.experiment import robot_of, start_pose
     from scout_hil.mavclient import HostClient, dialect_for_elf, load_dialect
     from .soak import Soak
@@ -34,7 +36,8 @@ def run_long(sim_seconds: float = 3600.0, *, seed: int = 7, elf=None) -> dict:
         run.stop()
     sf = rep["stack_free"]
     rep.update({"sim_seconds_asked": sim_seconds, "tel_gap_bound_s": TEL_GAP_BOUND_S,
-                "hb_gap_bound_s": HB_GAP_BOUND_S, "stack_jitter_b": STACK_JITTER_B,
+                "hb_gap_bound_s": HB_GAP_BOUND_S,
+                "stack_jitter_b": isr_stack_depth(str(elf or DEFAULT_ELF))["worst_b"],
                 "stack_growth_after_first_cycle": (sf[0] - min(sf)) if sf else None})
     rep["stack_free"] = sorted(set(sf))          # the values seen (one per cycle is long)
     return rep
@@ -46,7 +49,7 @@ def verdict(rep: dict) -> list[str]:
     if rep["stuck"] or rep["uploads_failed"]:
         bad.append(f"stuck or failed cycles: {rep['stuck'] + rep['uploads_failed']}")
     growth = rep["stack_growth_after_first_cycle"] or 0
-    if growth > STACK_JITTER_B:
+    if growth > rep["stack_jitter_b"]:
         bad.append(f"stack high-water grew {growth} B after the first cycle (new lows "
                    f"{rep['stack_lows']})")
     if rep["tel_gap_max_s"] > TEL_GAP_BOUND_S:

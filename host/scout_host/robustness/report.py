@@ -88,8 +88,8 @@ def long_row(r: dict) -> dict:
         "none", f"{r['telemetry']} telemetry frames",
         "; ".join(bad) if bad else
         f"nothing: stack high-water {r['stack_free_min']} B free, growth after the first cycle "
-        f"{r['stack_growth_after_first_cycle']} B (lows {r['stack_lows']}; bound one interrupt "
-        f"frame, {r['stack_jitter_b']} B); telemetry gap max {r['tel_gap_max_s']} s "
+        f"{r['stack_growth_after_first_cycle']} B (lows {r['stack_lows']}; bound the deepest "
+        f"interrupt handler in the ELF, {r['stack_jitter_b']} B); telemetry gap max {r['tel_gap_max_s']} s "
         f"(bound {r['tel_gap_bound_s']}); heartbeat gap max {r['hb_gap_max_s']} s; "
         f"{r['cycles_done']}/{r['cycles']} cycles DONE", not bad)
 
