@@ -60,9 +60,13 @@ int main(void)
 
         /* Sleep until the next interrupt (1 kHz tick at the latest) unless a byte can be taken
            (one waiting behind a frame held for its signature check cannot: app_poll checks the
-           frame at the next tick); sei just before sleep_cpu cannot lose a wake-up. */
+           frame at the next tick); sei just before sleep_cpu cannot lose a wake-up. The due
+           update and the millisecond are checked again with interrupts off: a tick that came
+           after the checks above has already woken us, and sleeping on it would start the
+           update one tick late (an overrun, ~1 in 6000 updates at 200 Hz before this check). */
         cli();
-        if (!(uart_rx_pending() && app_rx_ready())) {
+        if (!(uart_rx_pending() && app_rx_ready()) && !app_control_due() &&
+            hal_millis() == polled) {
             sleep_enable();
             sei();
             sleep_cpu();
