@@ -28,7 +28,8 @@ def garbage_row(g: dict) -> dict:
         f"resets {len(g['resets_bridge'])}; corrupted waypoints taken 0 of {g['q_des_checked']} "
         f"telemetry checked (max q_des deviation {g['q_des_err_max']:.2f} e-4 rad, CRC "
         f"mismatches {g['crc_mismatch']}); uploads failed {len(g['uploads_failed'])}; holds on "
-        f"heartbeat loss {g['holds_link']} (resumed); control overruns "
+        f"heartbeat loss {g['holds_link']} (resumed); START refused for lost heartbeats "
+        f"{g.get('start_refused_link', 0)} (retried); control overruns "
         f"{g['counters']['overruns']}; firmware heartbeat gap max {g['hb_gap_max_s']} s",
         ok, f"firmware counted: {_counters(g['counters'])}")
 

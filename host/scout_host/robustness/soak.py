@@ -25,6 +25,8 @@ COUNTERS = ("rx_bad", "rx_overflow", "rx_ignored", "tx_dropped", "link_losses", 
 STATE_BOOT, STATE_IDLE, STATE_RUNNING, STATE_HOLD, STATE_DONE = 0, 2, 3, 4, 5
 FLAG_ATTACHED, FLAG_HOLD_LINK, FLAG_WARM_RESUME = 1, 16, 512
 ERR_FAR = 7                  # SCOUT_CMD_ERR_FAR: a joint too far from waypoint 0
+ERR_LINK = 5                 # SCOUT_CMD_ERR_LINK: no host heartbeat within HB_TIMEOUT_MS
+LINK_RETRIES = 3             # START again after heartbeats got through (garbage crowds them out)
 DONE_MARGIN_S = 3.0          # a cycle not DONE this long after its last waypoint is stuck
 
 
@@ -55,6 +57,7 @@ class SoakReport:
     interrupted_by_reset: int = 0                          # runs a reset ended (expected)
     approaches: int = 0                                    # moves back to a start (after resets)
     holds_link: int = 0                                    # HOLD on host-heartbeat loss, resumed
+    start_refused_link: int = 0                            # START refused: heartbeats lost (retried)
     resets_bridge: list = field(default_factory=list)      # (t, kind, MCUSR)
     resets_seen_by_host: list = field(default_factory=list)  # t of every boot clock going back
     hb_gap_max_s: float = 0.0
@@ -237,7 +240,14 @@ class Soak:
     def _start(self, traj_id: int):
         from scout_hil.mavclient import ClientError
         try:
-            return self.cl.command("START", traj_id=traj_id)
+            ack = self.cl.command("START", traj_id=traj_id)
+            for _ in range(LINK_RETRIES):  # the safe refusal while our heartbeats were lost
+                if ack.result != ERR_LINK:
+                    break
+                self.rep.start_refused_link += 1
+                self.pump_for(0.5)         # heartbeats go out while pumping
+                ack = self.cl.command("START", traj_id=traj_id)
+            return ack
         except ClientError as e:
             self.rep.stuck.append(f"cycle {self.rep.cycles}: START not acknowledged ({e})")
             return None
