@@ -140,9 +140,14 @@ def test_checks_run_between_updates(run):
     # a replay is refused before any hashing (one short span); every other check is 4 steps
     # (half a compression each: key + header + payload + CRC + signature block is 2 blocks)
     long_steps = [st for st in steps if st[1] > 5000]
-    assert len(long_steps) % 4 == 0
-    checks = [long_steps[k:k + 4] for k in range(0, len(long_steps), 4)]
+    # checks never overlap (one frame is held at a time), so the steps chunk into fours; only
+    # the last check may be cut by the end of the recording (its frame came < 20 ms before)
+    n_full = len(long_steps) // 4
+    tail = long_steps[4 * n_full:]
+    assert not tail or tail[0][0] > rises[-1] - 20e-3 * F_CPU
+    checks = [long_steps[k:k + 4] for k in range(0, 4 * n_full, 4)]
     latency = [(c[-1][0] + c[-1][1] - c[0][0]) / F_CPU * 1e3 for c in checks]
+    assert max(latency) < 20  # each four is one check (a misaligned four would span two)
     fig = {"what": "signature checks in steps during a 200 Hz line_traj run (simavr, 16 MHz)",
            "steps": len(steps), "checks": len(checks), "steps_per_check": 4,
            "step_cycles_max": max(w for _, w in steps),
