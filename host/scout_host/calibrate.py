@@ -225,7 +225,7 @@ def measure(args, robot, poses) -> int:
     from .link import LinkLost, params
     from .plan import PlanError, encode, joint_move
     from .record import Recorder
-    from .run import Interrupted, Runner, RunFailed, new_dir, remove_run_dir
+    from .run import Interrupted, Runner, RunFailed, enter_session, new_dir
     from .session import Session
     out = Path(args.out) if args.out else Path("build") / "calibration" / time.strftime("%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
@@ -237,12 +237,7 @@ def measure(args, robot, poses) -> int:
     samples = []
     session = Session(args, robot=args.robot, payload=(args.load, args.load), log_dir=out,
                       recorder=rec, say=say)
-    try:
-        session.__enter__()
-    except BaseException:
-        rec.close()
-        remove_run_dir(out, created)      # nothing connected: leave nothing behind
-        raise
+    enter_session(session, rec, out, created)
     old = signal.getsignal(signal.SIGINT)
     runner = Runner(session, rec, say)
 

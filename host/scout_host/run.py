@@ -152,6 +152,17 @@ def remove_run_dir(out: Path, created: Path | None) -> None:
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
 
 
+def enter_session(session, rec, out: Path, created: Path | None) -> None:
+    """Connect; when that fails nothing was connected: close the recorder and leave nothing
+    behind."""
+    try:
+        session.__enter__()
+    except BaseException:
+        rec.close()
+        remove_run_dir(out, created)
+        raise
+
+
 def sim_setup(plan) -> dict:
     """How the simulator carries the load: a lone arm holds it as a point mass; two arms hold
     one object through the grasp model, starting where the trajectory starts (the grasp's
@@ -411,12 +422,7 @@ def cmd_run(args) -> int:
         else:
             raise KeyboardInterrupt
 
-    try:
-        session.__enter__()
-    except BaseException:
-        rec.close()
-        remove_run_dir(out, created)                # nothing connected: leave nothing behind
-        raise
+    enter_session(session, rec, out, created)
     try:
         runner = Runner(session, rec, say)
         signal.signal(signal.SIGINT, on_sigint)

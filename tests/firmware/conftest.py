@@ -1,11 +1,10 @@
 """Fixtures for the firmware tests: the AVR build, the host-compiled logic, the dialect, simavr."""
-import importlib.util
 import shutil
 import subprocess
 
 import pytest
 
-from fwtest import BUILD, GEN, HostFirmware, build_core, load_core, run_make
+from fwtest import BUILD, HostFirmware, build_core, dialect_module, load_core, run_make
 
 
 @pytest.fixture(scope="session")
@@ -18,12 +17,7 @@ def firmware_build():
 
 @pytest.fixture(scope="session")
 def mav(firmware_build):
-    """The generated Python dialect module (build/gen/mavlink/python/scout_mavlink.py)."""
-    path = GEN / "mavlink" / "python" / "scout_mavlink.py"
-    spec = importlib.util.spec_from_file_location("scout_mavlink", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return dialect_module()
 
 
 @pytest.fixture(scope="session")

@@ -315,3 +315,13 @@ def parse(mav, data):
         if m is not None:
             out.append(m)
     return out
+
+
+def dialect_module():
+    """The generated Python dialect module (build/gen/mavlink/python/scout_mavlink.py)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "scout_mavlink", GEN / "mavlink" / "python" / "scout_mavlink.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -1,6 +1,5 @@
 """Fixtures of the robustness tests: the firmware build and its host-compiled logic (the helpers of
 tests/firmware, reused), the generated dialect module."""
-import importlib.util
 import shutil
 import sys
 from pathlib import Path
@@ -9,7 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "firmware"))
 
-from fwtest import GEN, HOST_DIR, HostFirmware, build_core, load_core, run_make  # noqa: E402
+from fwtest import HOST_DIR, HostFirmware, build_core, dialect_module, load_core, run_make  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -21,11 +20,7 @@ def firmware_build():
 
 @pytest.fixture(scope="session")
 def mav(firmware_build):
-    spec = importlib.util.spec_from_file_location(
-        "scout_mavlink", GEN / "mavlink" / "python" / "scout_mavlink.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return dialect_module()
 
 
 @pytest.fixture(scope="session")
