@@ -58,19 +58,27 @@ int main(void)
             stack_scan_step();
         }
 
-        /* Sleep until the next interrupt (1 kHz tick at the latest) unless a byte can be taken
-           (one waiting behind a frame held for its signature check cannot: app_poll checks the
-           frame at the next tick); sei just before sleep_cpu cannot lose a wake-up. The due
-           update and the millisecond are checked again with interrupts off: a tick that came
-           after the checks above has already woken us, and sleeping on it would start the
-           update one tick late (an overrun, ~1 in 6000 updates at 200 Hz before this check). */
+        /* Sleep until the next tick or received byte unless a byte can be taken (one waiting
+           behind a frame held for its signature check cannot: app_poll checks the frame at the
+           next tick); sei just before sleep_cpu cannot lose a wake-up. The due update and the
+           millisecond are checked again with interrupts off: a tick that came after the checks
+           above has already woken us, and sleeping on it would start the update one tick late
+           (an overrun, ~1 in 6000 updates at 200 Hz before this check). Wake-ups by the other
+           interrupts (ADC, servo timers, transmitter: ~7000/s at 200 Hz) change none of these
+           conditions, so they go back to sleep in a few cycles instead of a pass (~440). */
         cli();
-        if (!(uart_rx_pending() && app_rx_ready()) && !app_control_due() &&
-            hal_millis() == polled) {
-            sleep_enable();
-            sei();
-            sleep_cpu();
-            sleep_disable();
+        for (;;) {
+            wake_events = 0;
+            if ((uart_rx_pending() && app_rx_ready()) || app_control_due() ||
+                hal_millis() != polled)
+                break;
+            do {
+                sleep_enable();
+                sei();
+                sleep_cpu();
+                sleep_disable();
+                cli();
+            } while (!wake_events);
         }
         sei();
     }

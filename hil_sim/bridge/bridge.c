@@ -6,7 +6,7 @@
 #include <signal.h>          // sigaction
 #include <stdarg.h>          // va_list (simavr's logger)
 #include <stdio.h>           // fprintf
-#include <stdlib.h>          // strtod, strtoul, exit
+#include <stdlib.h>          // strtod, strtoul, exit, calloc
 #include <string.h>          // memcpy, strcmp
 #include <sys/stat.h>        // lstat, S_ISLNK
 #include <time.h>            // clock_gettime, clock_nanosleep
@@ -37,10 +37,20 @@ bridge_t B;
 
 static int proto_in = 0, proto_out = -1;
 static int io_timeout_ms = 60000;
+static int spin_us = 200;           // --spin-us: see wait_input
 static double pace = 0.0;           // 0: as fast as possible; 1: real time; 2: twice real time
 static int verbose = 0, want_stats = 0;
 static const char *pty_link = NULL;
 static const char *eeprom_file = NULL;
+// --profile FILE: simulated cycles per flash word address while awake (where the firmware's
+// awake time goes, which is what bounds the simulator's speed); written at exit
+static const char *profile_file = NULL;
+static uint64_t *profile, *profile_n;     // cycles, executions
+// simavr's run_cycle_limit: how many cycles avr_run_one may execute in one call (it stops
+// earlier at the next cycle timer, a pending interrupt or a change of core state, so a larger
+// limit changes no timing, only how often the per-call overhead is paid). simavr sets it to 1
+// at every reset; --profile needs 1 (one instruction per call, attributed to its address).
+static avr_cycle_count_t run_cycle_limit = 1000000;
 static volatile sig_atomic_t stop_requested = 0;
 static void (*core_reset)(avr_t *avr);
 static avr_irq_t *adc_irq[N_ADC];
@@ -117,6 +127,7 @@ static void after_reset(void)
 	pins_reset_fixup(&B);
 	B.in_reset_fixup = 0;
 	strict_level_trigger_off(avr);
+	avr->run_cycle_limit = run_cycle_limit;   // avr_cycle_timer_reset put back 1
 	uart_clear_flags(&B);
 	if (B.n_reset_ev >= RESET_EVENTS_MAX) {
 		B.resets_lost++;
@@ -148,7 +159,19 @@ static void run_until(avr_cycle_count_t target)
 			avr->cycle = target;
 			break;
 		}
-		avr_run(avr);
+		if (profile && avr->state == cpu_Running) {
+			uint32_t pc = avr->pc;
+			avr_cycle_count_t c = avr->cycle;
+			uint64_t slept = st.asleep;
+			// one instruction and any interrupt entry after it; a SLEEP also sleeps in this
+			// call (bridge_sleep counts that part, which is not awake time)
+			avr_run(avr);
+			if ((pc >> 1) <= avr->flashend >> 1) {
+				profile[pc >> 1] += avr->cycle - c - (st.asleep - slept);
+				profile_n[pc >> 1]++;
+			}
+		} else
+			avr_run(avr);
 		if (B.reset_seen) {
 			after_reset();     // the reset emptied the cycle-timer pool
 			if (avr->cycle < target)
@@ -186,21 +209,52 @@ static int io_wait(int fd, short ev)
 	}
 }
 
+// Wait for plant traffic: first --spin-us of polling without sleeping, then a blocking poll.
+// In lockstep the next TICK comes some 50 us after our reply; a process that slept on it is
+// woken only after tens of microseconds more (scheduler and cross-core wake-up), paid on every
+// tick. Wall time only: what is read, and when in simulated time, stays the same.
+static int wait_input(void)
+{
+	if (spin_us > 0) {
+		struct pollfd p = { .fd = proto_in, .events = POLLIN };
+		double end = now_s() + spin_us * 1e-6;
+		do {
+			int r = poll(&p, 1, 0);
+			if (r > 0)
+				return 0;
+			if (r < 0 && errno != EINTR)
+				return -1;
+		} while (!stop_requested && now_s() < end);
+	}
+	return io_wait(proto_in, POLLIN);
+}
+
+// Messages are read out of one buffer: a TICK usually arrives whole, in one read().
+static uint8_t inbuf[1u << 17];
+static size_t in_pos, in_len;
+
 static int read_exact(uint8_t *p, size_t n)
 {
 	while (n) {
-		if (io_wait(proto_in, POLLIN) < 0)
-			return -1;
-		ssize_t r = read(proto_in, p, n);
-		if (r == 0)
-			return -1;            // the plant closed its end: a normal way to stop
-		if (r < 0) {
-			if (errno == EINTR && !stop_requested)
-				continue;
-			return -1;
+		if (in_pos == in_len) {
+			if (wait_input() < 0)
+				return -1;
+			ssize_t r = read(proto_in, inbuf, sizeof inbuf);
+			if (r == 0)
+				return -1;            // the plant closed its end: a normal way to stop
+			if (r < 0) {
+				if (errno == EINTR && !stop_requested)
+					continue;
+				return -1;
+			}
+			in_pos = 0;
+			in_len = (size_t)r;
 		}
-		p += r;
-		n -= (size_t)r;
+		size_t k = in_len - in_pos < n ? in_len - in_pos : n;
+		memcpy(p, inbuf + in_pos, k);
+		in_pos += k;
+		p += k;
+		n -= k;
 	}
 	return 0;
 }
@@ -473,6 +527,26 @@ static int eeprom_save(avr_t *avr, const char *path)
 	return 0;
 }
 
+// "byte_address cycles executions" per line for every address that ran, written whole or not at all
+static int profile_write(avr_t *avr)
+{
+	char tmp[4096];
+	snprintf(tmp, sizeof tmp, "%s.tmp", profile_file);
+	FILE *f = fopen(tmp, "w");
+	if (!f)
+		return -1;
+	fprintf(f, "# scout-bridge --profile: byte address, simulated cycles while awake, executions\n");
+	for (uint32_t w = 0; w <= avr->flashend / 2; w++)
+		if (profile_n[w])
+			fprintf(f, "%06x %llu %llu\n", (unsigned)(2 * w), (unsigned long long)profile[w],
+				(unsigned long long)profile_n[w]);
+	if (fclose(f) != 0 || rename(tmp, profile_file) != 0) {
+		unlink(tmp);
+		return -1;
+	}
+	return 0;
+}
+
 static void usage(FILE *f)
 {
 	fprintf(f,
@@ -491,6 +565,11 @@ static void usage(FILE *f)
 		"  --io-timeout-ms N      give up after N ms without plant traffic (60000)\n"
 		"  --mmcu NAME --freq HZ  core and clock when the ELF has no .mmcu section\n"
 		"  --stats                print speed figures to stderr at exit\n"
+		"  --profile FILE         write simulated cycles per instruction address (awake) to FILE\n"
+		"  --run-cycle-limit N    cycles simavr may run per call (default 1000000; 1 = one\n"
+		"                         instruction per call, simavr's own default; same timing)\n"
+		"  --spin-us N            poll this long for the plant's next message before sleeping\n"
+		"                         (default 200; 0: sleep at once; wall time only)\n"
 		"  -v                     simavr trace messages to stderr\n"
 		"example: scout-bridge --uart stream --stats build/firmware/scout.elf\n");
 }
@@ -522,14 +601,15 @@ int main(int argc, char **argv)
 	const char *servo_pins = "H3,H4,H5,L3,L4,L5", *marker_pins = "A0,A1", *led_pin = "B7";
 	const char *uart = "pty";
 	enum { O_UART = 256, O_PACE, O_SERVO, O_MARKER, O_LED, O_ATTACH, O_HOLD, O_LINK, O_TIMEOUT,
-		O_MMCU, O_FREQ, O_STATS, O_EEPROM };
+		O_MMCU, O_FREQ, O_STATS, O_EEPROM, O_PROFILE, O_RUN_LIMIT, O_SPIN };
 	static const struct option opts[] = {
 		{ "uart", 1, 0, O_UART }, { "pace", 1, 0, O_PACE }, { "servo-pins", 1, 0, O_SERVO },
 		{ "marker-pins", 1, 0, O_MARKER }, { "led-pin", 1, 0, O_LED },
 		{ "attach-window-us", 1, 0, O_ATTACH }, { "hold-rx", 0, 0, O_HOLD },
 		{ "pty-link", 1, 0, O_LINK }, { "io-timeout-ms", 1, 0, O_TIMEOUT },
 		{ "mmcu", 1, 0, O_MMCU }, { "freq", 1, 0, O_FREQ }, { "stats", 0, 0, O_STATS },
-		{ "eeprom", 1, 0, O_EEPROM },
+		{ "eeprom", 1, 0, O_EEPROM }, { "profile", 1, 0, O_PROFILE },
+		{ "run-cycle-limit", 1, 0, O_RUN_LIMIT }, { "spin-us", 1, 0, O_SPIN },
 		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 } };
 	int c;
 	while ((c = getopt_long(argc, argv, "hv", opts, NULL)) != -1) {
@@ -547,6 +627,9 @@ int main(int argc, char **argv)
 		case O_FREQ: freq = (uint32_t)strtoul(optarg, NULL, 10); break;
 		case O_STATS: want_stats = 1; break;
 		case O_EEPROM: eeprom_file = optarg; break;
+		case O_PROFILE: profile_file = optarg; break;
+		case O_RUN_LIMIT: run_cycle_limit = strtoull(optarg, NULL, 10); break;
+		case O_SPIN: spin_us = (int)strtol(optarg, NULL, 10); break;
 		case 'v': verbose = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
@@ -569,8 +652,12 @@ int main(int argc, char **argv)
 		fprintf(stderr, "scout-bridge: bad pin list (want e.g. --servo-pins H3,H4,H5,L3,L4,L5)\n");
 		return 2;
 	}
-	if (pace < 0 || io_timeout_ms <= 0 || attach_us == 0 || attach_us > 10000000) {
-		fprintf(stderr, "scout-bridge: bad --pace, --io-timeout-ms or --attach-window-us\n");
+	if (profile_file)
+		run_cycle_limit = 1;
+	if (pace < 0 || io_timeout_ms <= 0 || attach_us == 0 || attach_us > 10000000 ||
+			run_cycle_limit == 0 || spin_us < 0 || spin_us > 1000000) {
+		fprintf(stderr, "scout-bridge: bad --pace, --io-timeout-ms, --attach-window-us, "
+			"--run-cycle-limit or --spin-us\n");
 		return 2;
 	}
 
@@ -610,9 +697,15 @@ int main(int argc, char **argv)
 		return 1;
 	}
 	avr->sleep = bridge_sleep;
+	if (profile_file && (!(profile = calloc(avr->flashend / 2 + 1, sizeof *profile)) ||
+			!(profile_n = calloc(avr->flashend / 2 + 1, sizeof *profile_n)))) {
+		fprintf(stderr, "scout-bridge: no memory for --profile\n");
+		return 1;
+	}
 	core_reset = avr->reset;
 	avr->reset = reset_hook;
 	strict_level_trigger_off(avr);
+	avr->run_cycle_limit = run_cycle_limit;
 	B.attach_window_cycles = (uint32_t)((uint64_t)attach_us * avr->frequency / 1000000u);
 	for (int i = 0; i < N_ADC; i++)
 		adc_irq[i] = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + i);
@@ -678,6 +771,10 @@ int main(int argc, char **argv)
 	}
 	if (eeprom_file && eeprom_save(avr, eeprom_file) < 0) {
 		fprintf(stderr, "scout-bridge: cannot save EEPROM to %s\n", eeprom_file);
+		rc = 1;
+	}
+	if (profile && profile_write(avr) < 0) {
+		fprintf(stderr, "scout-bridge: cannot write profile %s: %s\n", profile_file, strerror(errno));
 		rc = 1;
 	}
 	st.wall = now_s() - t0;

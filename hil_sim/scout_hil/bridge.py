@@ -37,6 +37,8 @@ _TICK = struct.Struct("<II6HH")
 _FIXED = struct.Struct("<QBBBBHHI" + "QIBB" * N_SERVO + "5I")   # head, servos, UART counters
 _EVENT = struct.Struct("<QBB")
 
+SPIN_S = 200e-6     # how long _fill polls for a reply before it sleeps (wall time only)
+
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_BRIDGE = REPO / "build" / "hil" / "scout-bridge"
 
@@ -110,7 +112,9 @@ class Bridge:
                  marker_pins: str | None = None, attach_window_us: int | None = None,
                  hold_rx: bool = False, pty_link: str | None = None, timeout: float = 30.0,
                  eeprom: str | os.PathLike | None = None,
-                 stats: bool = False, log: bytearray | None = None):
+                 stats: bool = False, profile: str | os.PathLike | None = None,
+                 run_cycle_limit: int | None = None, spin_us: int | None = None,
+                 log: bytearray | None = None):
         exe = Path(bridge) if bridge else DEFAULT_BRIDGE
         if not exe.exists():
             raise BridgeError(f"{exe} not built: run `make hil-bridge`")
@@ -133,6 +137,12 @@ class Bridge:
             cmd += ["--eeprom", str(eeprom)]
         if stats:
             cmd += ["--stats"]
+        if profile:
+            cmd += ["--profile", str(profile)]
+        if run_cycle_limit is not None:
+            cmd += ["--run-cycle-limit", str(int(run_cycle_limit))]
+        if spin_us is not None:
+            cmd += ["--spin-us", str(int(spin_us))]
         cmd.append(str(elf))
         self.timeout = timeout
         self.uart_mode = uart
@@ -192,6 +202,8 @@ class Bridge:
             except BlockingIOError:
                 if deadline is None:
                     deadline = time.monotonic() + self.timeout
+                    if self._spin_for_reply():
+                        continue
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise BridgeError(f"bridge silent for {self.timeout} s")
@@ -206,6 +218,15 @@ class Bridge:
                 del self._rbuf[:self._rpos]
                 self._rpos = 0
             self._rbuf += chunk
+
+    def _spin_for_reply(self) -> bool:
+        """Poll for the bridge's output up to SPIN_S without sleeping: in lockstep the reply is
+        usually microseconds away, and a process that sleeps on it wakes tens of them late."""
+        end = time.perf_counter() + SPIN_S
+        while time.perf_counter() < end:
+            if select.select([self._out], [], [], 0)[0]:
+                return True
+        return False
 
     def _read_msg(self) -> tuple[int, bytes]:
         self._fill(4)

@@ -199,15 +199,19 @@ class HilSim:
         if reset_at is None and self._resets:
             reset_at, reset_kind = self._reset_for(self.k + 1 if self.pipeline else self.k)
         if self.pipeline:
+            # tick k+1's pots depend on the plant through tick k, which ran on the pulses of
+            # tick k-1: all known before tick k's reply, so tick k+1 goes out the moment that
+            # reply comes and the bridge never waits on the work below
             self.plant.step(self.dt, self.substeps)
+            adc = self.adc_mv()
             r = self.bridge.recv_reply()
+            if reset_at is None and (not uart_in or self._stream):
+                self.bridge.send_tick_fast(adc.tolist(), self.cycles, bytes(uart_in))
+            else:
+                self.bridge.send_tick(adc, self.cycles, uart_in, reset_at, reset_kind)
             self.k += 1
             self._apply(r)
-            self._adc = self.adc_mv()
-            if reset_at is None and (not uart_in or self._stream):
-                self.bridge.send_tick_fast(self._adc.tolist(), self.cycles, bytes(uart_in))
-            else:
-                self.bridge.send_tick(self._adc, self.cycles, uart_in, reset_at, reset_kind)
+            self._adc = adc
         else:
             r = self.bridge.tick(self._adc, self.cycles, uart_in, reset_at, reset_kind)
             self._apply(r)

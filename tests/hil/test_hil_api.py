@@ -65,9 +65,11 @@ def test_pty_run_in_a_process_after_boot(bridge_exe, test_fw):
     interpreter lock); boot_s: that much simulated time has passed before the port is handed
     out. Stopping reaps the child and the bridge."""
     before = set(_children())
-    run = scout_hil.start(test_fw, uart="pty", pace=0, bridge=bridge_exe, process=True, boot_s=0.3)
+    run = scout_hil.start(test_fw, uart="pty", pace=1.0, bridge=bridge_exe, process=True, boot_s=0.3)
     try:
-        assert run.time == pytest.approx(0.3) and run.alive
+        # booted flat out; from the hand-out on the child runs paced to real time (at pace 0 it
+        # would be far past 0.3 s by the time this line reads the clock)
+        assert 0.3 - 1e-9 <= run.time < 0.3 + 0.1 and run.alive
         assert len(set(_children()) - before) == 2             # the loop and the bridge
         port = serial.Serial(run.port, 115200, timeout=2.0)
         port.reset_input_buffer()

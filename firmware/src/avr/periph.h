@@ -19,4 +19,10 @@ void watchdog_start(void); /* watchdog.c */
 void watchdog_kick(void);  /* watchdog.c */
 void stack_scan_step(void); /* stack.c: a slice of the high-water scan */
 
+/* Set by the interrupts that can give the main loop work (the 1 kHz tick in systick.c, a
+   received byte in uart.c) and cleared by the main loop before it decides to sleep. The other
+   interrupts (ADC, servo timers, transmitter) wake the core too, but the main loop then goes
+   straight back to sleep instead of making a whole pass. */
+extern volatile uint8_t wake_events;
+
 #endif

@@ -6,10 +6,12 @@
 #include "avr/periph.h"    /* systick_init */
 
 static volatile uint32_t ms;
+volatile uint8_t wake_events;
 
 ISR(TIMER0_COMPA_vect)
 {
     ms++;
+    wake_events = 1;
 }
 
 void systick_init(void)

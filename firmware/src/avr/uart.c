@@ -22,6 +22,7 @@ ISR(USART0_RX_vect)
     }
     rx_buf[rx_head] = b;
     rx_head = next;
+    wake_events = 1;
 }
 
 ISR(USART0_UDRE_vect)
