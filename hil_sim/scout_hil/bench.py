@@ -159,12 +159,28 @@ def timed_run(elf, **kw) -> dict:
            "overruns": r.overruns, "update_cycles_max": r.cycles_max}
     a = awake_stats(r.bridge_log)
     out.update(a)
-    if a:   # simavr executes the awake cycles; asleep, time jumps to the next event
-        out["awake_MHz_per_bridge_cpu"] = round(a["awake_cycles"] / cpu_b / 1e6, 1)
+    # the bridge's own clock of its simulating time (its CPU time also holds the polling for
+    # the next tick, bridge.c wait_input)
+    m = re.search(r"simulating ([\d.]+) s \(effective", r.bridge_log)
+    if m and float(m.group(1)) > 0:
+        busy = float(m.group(1))
+        out["bridge_busy_us_per_tick"] = round(busy / ticks * 1e6, 1)
+        out["x_real_time_if_bridge_alone_on_a_core"] = round(r.sim_s / busy, 2)
+        if a:   # simavr executes the awake cycles; asleep, time jumps to the next event
+            out["awake_MHz_per_bridge_cpu"] = round(a["awake_cycles"] / busy / 1e6, 1)
     return out
 
 
+# The 3 s two-arm run on: the firmware a user flashes at its own rate (the goal's row), the same
+# firmware at the study's rate, and the study's law and rate. Each timed REPEATS times (median).
+SPEED_RUNS = (("product", "psa1g40q", 5, "the default firmware (LAW=psa1g40q) at its 200 Hz"),
+              ("product_study_rate", "psa1g40q", 50, "the default firmware at the study's 20 Hz"),
+              ("study", "psa1", 50, "the study's law (psa1) and rate (20 Hz)"))
+REPEATS = 3
+
+
 def speed(elf) -> dict:
+    from . import profile
     fw = test_firmware()
     res = {"load_average_before": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count(),
            "plant_step_cpu_us": plant_costs(),
@@ -173,13 +189,25 @@ def speed(elf) -> dict:
     w0 = time.perf_counter()
     ex.run_line(elf, case="both", payload=0.3, settle=0.0, keep=False)   # warm-up: model, IK, dialect
     res["first_run_wall_s"] = round(time.perf_counter() - w0, 2)
-    res["two_arm_run_real_firmware"] = timed_run(elf, case="both", payload=0.3, settle=1.0)
-    # the grid law at 200 Hz (CTRL_PERIOD_MS = 5, a parameter set over the link before the run)
-    elf_q, info = build_firmware("psa1g40q")
+    res["runs"] = {}
+    for key, law, period, what in SPEED_RUNS:
+        e, info = build_firmware(law)
+        if not info["built"]:
+            res["runs"][key] = {"what": what, "error": info.get("error")}
+            continue
+        rows = [timed_run(e, case="both", payload=0.3, settle=1.0,
+                          params={"CTRL_PERIOD_MS": period}) for _ in range(REPEATS)]
+        rows.sort(key=lambda r: r["x_real_time"])
+        med = dict(rows[len(rows) // 2])
+        med.update(what=what, law=law, period_ms=period, elf=str(e),
+                   x_real_time_all=[r["x_real_time"] for r in rows])
+        res["runs"][key] = med
+    # where the product firmware's awake cycles go (the bridge's --profile; slower, not timed)
+    e, info = build_firmware("psa1g40q")
     if info["built"]:
-        ex.run_line(elf_q, case="both", payload=0.3, settle=0.0, keep=False)   # warm-up
-        res["two_arm_run_psa1g40q_5ms"] = timed_run(elf_q, case="both", payload=0.3, settle=1.0,
-                                                    params={"CTRL_PERIOD_MS": 5})
+        p = profile.run(e, 5)
+        res["profile_product"] = {k: v for k, v in p.items() if k != "functions"}
+        res["profile_product"]["top"] = p["functions"][:12]
     # the simulator's own ceiling: the same plant and lockstep with a firmware that sleeps
     from .sim import HilSim
     c0, p0, w0 = children_cpu(), time.process_time(), time.perf_counter()
@@ -351,21 +379,23 @@ def markdown(res: dict) -> str:
               f"Load average {sp['load_average_before']} -> {sp['load_average_after']} on "
               f"{sp['cpus']} CPUs (other jobs share the machine: wall figures are noisy).", "",
               "| figure | value |", "|---|---|"]
-        for key, what in (("two_arm_run_real_firmware", "real firmware psa1, law every 50 ms"),
-                          ("two_arm_run_psa1g40q_5ms", "LAW=psa1g40q, CTRL_PERIOD_MS = 5")):
-            r = sp.get(key)
-            if not r:
+        for key, r in sp.get("runs", {}).items():
+            if "error" in r:
+                L += [f"| 3 s two-arm run, {r['what']} | not built: {r['error']} |"]
                 continue
-            L += [f"| 3 s two-arm run (both arms, 0.3 kg, {what}; whole run = boot + upload "
+            L += [f"| 3 s two-arm run (both arms, 0.3 kg, {r['what']}; whole run = boot + upload "
                   f"+ 3 s + 1 s settle = {r['simulated_s']} s simulated) | **{r['x_real_time']} x real "
-                  f"time** (wall {r['wall_s']} s) |",
-                  f"| same run, CPU per 1 ms tick: bridge (simavr + firmware) / Python (plant, lockstep, "
-                  f"client) | {r['bridge_cpu_us_per_tick']} us / {r['python_cpu_us_per_tick']} us |",
-                  f"| same run, bound by each side alone on its own core | bridge {r['x_real_time_if_bridge_alone_on_a_core']} x, "
+                  f"time** (median of {r['x_real_time_all']}; wall {r['wall_s']} s) |",
+                  f"| same run, per 1 ms tick: bridge simulating (its own clock) / bridge CPU / Python "
+                  f"CPU (plant, lockstep, client); CPU includes the polling for the other side | "
+                  f"{r.get('bridge_busy_us_per_tick', '-')} us / {r['bridge_cpu_us_per_tick']} us / "
+                  f"{r['python_cpu_us_per_tick']} us |",
+                  f"| same run, bound by each side alone on its own core (Python: at least) | bridge "
+                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x, "
                   f"Python {r['x_real_time_if_python_alone_on_a_core']} x |"]
             if "firmware_awake_pct" in r:
                 L += [f"| same run, firmware awake (not in idle sleep) / awake cycles simulated per "
-                      f"second of bridge CPU | {r['firmware_awake_pct']} % / "
+                      f"second of bridge simulating time | {r['firmware_awake_pct']} % / "
                       f"{r['awake_MHz_per_bridge_cpu']} MHz |",
                       f"| same run, control-update cycles max (status) / overruns | "
                       f"{r['update_cycles_max']} / {r['overruns']} |"]
@@ -383,23 +413,32 @@ def markdown(res: dict) -> str:
         for k, v in sp["plant_step_cpu_us"].items():
             L += [f"| plant, one 1 ms RK4 step, {k} | {v} us CPU |"]
         L += [""]
-        r = sp.get("two_arm_run_real_firmware", {})
+        r = sp.get("runs", {}).get("product", {})
         if "firmware_awake_pct" in r:
-            L += [f"What bounds the speed: simavr executes every cycle the firmware is awake (while it "
-                  f"sleeps, simulated time jumps to the next event). In the psa1 run the firmware is "
-                  f"awake {r['firmware_awake_pct']} % of the time (mostly the law's float code: "
-                  f"{r['update_cycles_max']} cycles per update at most), i.e. {16 * r['firmware_awake_pct'] / 100:.1f} M cycles per "
-                  f"simulated second, which simavr 1.6 executes at ~{r['awake_MHz_per_bridge_cpu']} "
-                  f"MHz of bridge CPU here: the bridge alone on a free core reaches "
-                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x, so 10 x needs a firmware awake "
-                  f"below ~{100 * r['awake_MHz_per_bridge_cpu'] / 160:.0f} % (a cheaper update, "
-                  f"issue 7)."]
-            q = sp.get("two_arm_run_psa1g40q_5ms", {})
-            if "firmware_awake_pct" in q:
-                L[-1] += (f" With psa1g40q at CTRL_PERIOD_MS = 5 the firmware is awake "
-                          f"{q['firmware_awake_pct']} % (update up to {q['update_cycles_max']} "
-                          f"cycles = {q['update_cycles_max'] / 16000:.2f} ms of the 5 ms period: "
-                          f"{q['overruns']} overruns) and the simulator slows accordingly.")
+            L += ["What bounds the speed: two processes in lockstep, one 1 ms tick per round trip, "
+                  "each on its own core. The bridge (simavr) executes every cycle the firmware is "
+                  "awake (asleep, simulated time jumps to the next event); the Python side steps the "
+                  "plant, the pots and the host client. In the product run the firmware is awake "
+                  f"{r['firmware_awake_pct']} % = {16 * r['firmware_awake_pct'] / 100:.1f} M cycles "
+                  f"per simulated second, which simavr 1.6 executes at ~{r['awake_MHz_per_bridge_cpu']} "
+                  f"MHz here: the bridge alone would reach "
+                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x, the Python side alone "
+                  f"{r['x_real_time_if_python_alone_on_a_core']} x; the slower of the two sets the "
+                  "pace. The bridge lets simavr run up to 10^6 cycles per call (its default is one "
+                  "instruction: the per-call overhead was half the bridge's time; a test checks the "
+                  "replies are byte-identical either way) and both sides poll a few hundred "
+                  "microseconds before sleeping on the pipe (a woken process starts tens of "
+                  "microseconds late, twice per tick).", ""]
+        pp = sp.get("profile_product")
+        if pp:
+            L += [f"Where the product firmware's awake cycles go (`python -m scout_hil.profile`, "
+                  f"the same run; {pp['awake_cycles_per_sim_s'] / 1e6:.2f} M cycles per simulated "
+                  "second):", "", "| function | cycles / sim s | share | calls / sim s |",
+                  "|---|---|---|---|"]
+            for e in pp["top"]:
+                name = e["function"] + (f" ({e['interrupt']} interrupt)" if "interrupt" in e else "")
+                L += [f"| {name} | {e['cycles_per_sim_s']} | {e['pct_awake']} % | "
+                      f"{e['calls'] / pp['simulated_s']:.0f} |"]
             L += [""]
     cp = res.get("compare")
     if cp:

@@ -176,7 +176,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
 
     def hook(s, r):
         if grasp is not None and s.k % 5 == 0:
-            force_log.append((s.t, grasp.forces(s.plant), grasp.drift(s.plant)))
+            force_log.append((s.t, *grasp.forces_and_drift(s.plant)))
         if user_hook is not None:
             user_hook(s, r)
     sim.on_reply = hook

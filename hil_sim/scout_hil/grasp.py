@@ -84,17 +84,20 @@ class GraspedObject:
         v = np.array([a.robot.jacobian(a.q)[:3] @ a.qd for a in plant.arms])
         return p, v
 
-    def forces(self, plant) -> np.ndarray:
-        """F_a (arms, 3) at the plant's current state."""
+    def forces_and_drift(self, plant) -> tuple[np.ndarray, np.ndarray]:
+        """F_a (arms, 3) and |p_o + r_a - p_a| per arm (m) at the plant's current state."""
         p, v = self._pv(plant)
         po, vo = (plant.xo[:3], plant.xo[3:6]) if self.m > 0 else self._balance(p, v)
-        return self.K * (po + self.r - p) + self.D * (vo - v)
+        gap = po + self.r - p
+        return self.K * gap + self.D * (vo - v), np.linalg.norm(gap, axis=1)
+
+    def forces(self, plant) -> np.ndarray:
+        """F_a (arms, 3) at the plant's current state."""
+        return self.forces_and_drift(plant)[0]
 
     def drift(self, plant) -> np.ndarray:
         """|p_o + r_a - p_a| per arm, m."""
-        p, v = self._pv(plant)
-        po = plant.xo[:3] if self.m > 0 else self._balance(p, v)[0]
-        return np.linalg.norm(po + self.r - p, axis=1)
+        return self.forces_and_drift(plant)[1]
 
     @staticmethod
     def internal(F) -> np.ndarray:
