@@ -140,10 +140,54 @@ def test_lost_final_ack_is_answered_again(fw):
 def test_upload_timeout_keeps_old_trajectory(fw):
     upload_ok(fw, line_items(5), traj_id=1)
     fw.send(fw.m.MAVLink_scout_traj_count_message(1, 1, 2, 10, 0.0))
-    ack = fw.wait_for("SCOUT_TRAJ_ACK", 3000)
-    assert ack.traj_id == 2 and ack.result == 6 and ack.seq == 0  # TIMEOUT after retries
+    requests, ack = [], None
+    for ms in range(4000):                      # PROTOCOL.md: 250 ms, 12 re-requests, then ACK
+        fw.step(1)
+        requests += [ms for r in fw.take("SCOUT_TRAJ_REQUEST") if r.traj_id == 2 and r.seq == 0]
+        got = fw.take("SCOUT_TRAJ_ACK")
+        if got:
+            ack, t_ack = got[0], ms
+            break
+    assert ack is not None and ack.traj_id == 2 and ack.result == 6 and ack.seq == 0  # TIMEOUT
+    assert len(requests) == 1 + 12 and 3250 - 5 <= t_ack - requests[0] <= 3250 + 5, (requests, t_ack)
     st = fw.wait_for("SCOUT_STATUS")
     assert st.traj_id == 1 and st.traj_count == 5  # the loaded one untouched
+
+
+def test_repeated_item_is_answered_with_the_request_again(fw):
+    """The host repeats the item just stored when the REQUEST for the next one was lost: the
+    firmware asks again at once (not after its 250 ms timeout). An older item (reordered or
+    stale) is ignored: nothing until the timeout."""
+    items = line_items(5)
+    m = fw.m
+
+    def item(k):
+        t, q, ff = items[k]
+        return m.MAVLink_scout_traj_item_message(1, 1, 3, k, t, list(q), list(ff))
+
+    def requests_within(ms):
+        out = []
+        for _ in range(ms):
+            fw.step(1)
+            out += [r.seq for r in fw.take("SCOUT_TRAJ_REQUEST") if r.traj_id == 3]
+        return out
+
+    fw.send(m.MAVLink_scout_traj_count_message(1, 1, 3, len(items), 0.0))
+    assert requests_within(20) == [0]
+    fw.send(item(0))
+    assert requests_within(20) == [1]
+    fw.send(item(0))                      # "REQUEST(1) was lost": asked again at once
+    assert requests_within(20) == [1]
+    fw.send(item(1))
+    assert requests_within(20) == [2]
+    fw.send(item(0))                      # stale: ignored, the timeout re-requests 2
+    assert requests_within(200) == []
+    assert requests_within(100) == [2]
+    for k in range(2, len(items)):
+        fw.send(item(k))
+        fw.step(20)
+    ack = fw.wait_for("SCOUT_TRAJ_ACK", 100)
+    assert ack.traj_id == 3 and ack.result == 0 and ack.seq == len(items)
 
 
 @pytest.mark.parametrize("mutate, result, seq, joint", [

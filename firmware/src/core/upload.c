@@ -100,7 +100,12 @@ uint8_t upload_on_item(upload_t *u, traj_t *stage, const traj_limits_t *lim, uin
         return 0;
     }
     if (seq != u->next) {
-        u->ignored++; /* duplicate or out of order: the timeout re-requests what is missing */
+        u->ignored++;
+        /* The host repeats the item just stored when our request for the next one was lost:
+           ask again at once rather than at the timeout (MAVLink's mission protocol does the
+           same). Other seqs (reordered, stale): the timeout re-requests what is missing. */
+        if ((uint16_t)(seq + 1u) == u->next)
+            request(u, now, out);
         return 0;
     }
     err = traj_check_item(w, seq ? &stage->wp[seq - 1] : 0, stage->ff_scale, lim, &joint);

@@ -6,7 +6,8 @@
 #include "traj.h"   /* traj_t, waypoint_t, traj_limits_t */
 
 #define UPLOAD_RETRY_MS 250u  /* re-request an item after this long without it */
-#define UPLOAD_MAX_RETRIES 4u /* then give up with SCOUT_TRAJ_ERR_TIMEOUT */
+#define UPLOAD_MAX_RETRIES 12u /* then give up with SCOUT_TRAJ_ERR_TIMEOUT (~3.25 s without
+                                  progress; the host resends faster, upload.py) */
 
 /* SCOUT_TRAJ_RESULT values (the dialect's numbers). */
 enum {

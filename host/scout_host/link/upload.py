@@ -5,6 +5,12 @@ request nor the ACK arrives, and checks the ACK's CRC against its own copy of th
 the firmware abandons the upload (its own timeout: items lost on a noisy link; the loaded
 trajectory is then unchanged), or the resends of an item go unanswered, the host starts it again
 from COUNT, up to MAX_RESTARTS times in all.
+
+How long to wait before a resend: a few of this link's own round trips (the median of the last
+RTT_SAMPLES), between MIN_ITEM_TIMEOUT_S and ITEM_TIMEOUT_S, so a lost frame costs tens of
+milliseconds, not half a second; how long to keep resending one message: ITEM_BUDGET_S of wall
+time, whatever the number of tries (on a link that loses most frames, patience is what carries
+an upload through).
 """
 from __future__ import annotations
 
@@ -14,8 +20,11 @@ from dataclasses import dataclass
 
 from .connection import LinkLost, result_text
 
-ITEM_TIMEOUT_S = 0.5        # PROTOCOL.md 5, host rules (the firmware re-requests after 250 ms)
-MAX_RETRIES = 5             # resends of COUNT or of the last ITEM before giving up
+ITEM_TIMEOUT_S = 0.5        # longest wait for an answer, and the first (no round trip timed yet)
+MIN_ITEM_TIMEOUT_S = 0.05   # shortest wait
+RTT_FACTOR = 4              # wait this many median round trips before resending
+RTT_SAMPLES = 16            # of the most recent round trips of this link
+ITEM_BUDGET_S = 3.0         # resend COUNT or the last ITEM for this long before giving up on it
 MAX_RESTARTS = 2            # whole uploads again after the firmware's ERR_TIMEOUT
 CHANNELS = ("L1", "L2", "L3", "R1", "R2", "R3")
 
@@ -39,8 +48,16 @@ def new_traj_id() -> int:
     return 1 + int.from_bytes(os.urandom(2), "little") % 65535
 
 
+def resend_timeout(rtt, longest: float = ITEM_TIMEOUT_S) -> float:
+    """Seconds to wait for an answer before a resend, from the link's round trips so far."""
+    recent = sorted(rtt[-RTT_SAMPLES:])
+    if len(recent) < 3:
+        return longest
+    return min(longest, max(MIN_ITEM_TIMEOUT_S, RTT_FACTOR * recent[len(recent) // 2]))
+
+
 def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_S,
-           max_retries: int = MAX_RETRIES, max_restarts: int = MAX_RESTARTS) -> UploadResult:
+           budget: float = ITEM_BUDGET_S, max_restarts: int = MAX_RESTARTS) -> UploadResult:
     m = link.mavlink
     sysid, compid = link.target.sysid, link.target.compid
     traj_id = new_traj_id() if traj_id is None else traj_id
@@ -53,47 +70,48 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     retries0 = link.stats.retries
     last_sent = count_msg
     link.send(count_msg)
-    sent_at = time.monotonic()
+    sent_at = first_sent = time.monotonic()
     tries = 0
     requests = 0
     restarts = 0
 
+    def send(msg, first: bool):
+        nonlocal last_sent, sent_at, first_sent, tries
+        last_sent = msg
+        link.send(msg)
+        sent_at = time.monotonic()
+        if first:
+            first_sent, tries = sent_at, 0
+
     def restart():
-        nonlocal restarts, tries, last_sent, sent_at
+        nonlocal restarts
         restarts += 1
         link.stats.retries += 1
-        tries = 0
-        last_sent = count_msg
-        link.send(count_msg)
-        sent_at = time.monotonic()
+        send(count_msg, True)
 
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
 
     while True:
-        msg = link.wait_for(ours, timeout)
+        msg = link.wait_for(ours, resend_timeout(link.stats.rtt, timeout))
         if msg is None:
-            if tries >= max_retries and last_sent is not count_msg and restarts < max_restarts:
-                restart()                  # items lost until the firmware gave up: again
-                continue
-            if tries >= max_retries:
+            if time.monotonic() - first_sent >= budget:
+                if last_sent is not count_msg and restarts < max_restarts:
+                    restart()              # items lost until the firmware gave up: again
+                    continue
                 what = "COUNT" if last_sent is count_msg else f"item {last_sent.seq}"
                 raise LinkLost(f"trajectory upload: no answer to {what} after {tries + 1} tries "
-                               f"({timeout:g} s each)")
+                               f"in {budget:g} s")
             tries += 1
             link.stats.retries += 1
-            link.send(last_sent)
-            sent_at = time.monotonic()
+            send(last_sent, False)
             continue
         if msg.get_type() == "SCOUT_TRAJ_REQUEST":
             link.stats.rtt.append(time.monotonic() - sent_at)
             if not 0 <= msg.seq < count:
                 raise UploadRejected(f"the firmware requested item {msg.seq} of {count}")
             requests += 1
-            tries = 0
-            last_sent = items[msg.seq]
-            link.send(last_sent)
-            sent_at = time.monotonic()
+            send(items[msg.seq], True)     # progress (or the firmware's own re-request)
             continue
         # SCOUT_TRAJ_ACK: the firmware abandoned the upload (its timeout, or it has none in progress
         # for our id because its timeout ACK was lost): the loaded trajectory is unchanged, again
