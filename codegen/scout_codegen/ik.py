@@ -78,8 +78,11 @@ def scout_ik(robot, p_base) -> np.ndarray:
     r2 = X * X + Yb * Yb
     D = (r2 + (Z - d1) ** 2 - a2 * a2 - a3 * a3) / (2 * a2 * a3)
     if not -1.0 <= D <= 1.0:
-        raise IKError(f"point {np.round(p_base, 4).tolist()} (arm base frame) is outside the "
-                      f"workspace: |cos q3| = {abs(D):.3f} > 1")
+        # |cos q3| > 1: the shoulder-to-point distance is not one the two links can span
+        rho = math.sqrt(r2 + (Z - d1) ** 2)
+        raise IKError(f"point {np.round(p_base, 4).tolist()} (arm base frame) is out of reach: "
+                      f"{rho:.3f} m from the shoulder, the arm spans {abs(a2 - a3):.3f} to "
+                      f"{a2 + a3:.3f} m")
     q1 = math.atan2(Yb, X)
     q3 = math.acos(D)
     q2 = -math.atan2(Z - d1, math.sqrt(r2)) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))

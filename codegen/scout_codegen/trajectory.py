@@ -247,7 +247,9 @@ def _load_csv(p: Path) -> Trajectory:
             if not _numeric(c):
                 raise TrajectoryError(f"{path}: line {ln} (point {len(rows)}): column {j + 1}: "
                                       f"expected a number, got {c!r}")
-            vals.append(_rational(path, f"line {ln}", float(c)))
+            name = f" ({header[j]})" if header is not None and j < len(header) else ""
+            vals.append(_rational(path, f"line {ln} (point {len(rows)}): column {j + 1}{name}",
+                                  float(c)))
         rows.append(vals)
         lines.append(ln)
     if header is not None and rows and len(header) != len(rows[0]):

@@ -54,7 +54,7 @@ CASES = [
          E + "d.csv: points: need at least 2 points (t, x, y, z), got 1",
          {"d.csv": "t,x,y,z\n0,0.1,0,0.15\n"}),
     Case("csv_infinite", "trajectory file", ("run", "e.csv"), 2,
-         E + "e.csv: line 3: must be finite, got inf",
+         E + "e.csv: line 3 (point 1): column 3 (y): must be finite, got inf",
          {"e.csv": "t,x,y,z\n0,0.1,0,0.15\n1,0.1,inf,0.2\n"}),
     Case("csv_ragged", "trajectory file", ("run", "f.csv"), 2,
          E + "f.csv: line 3 (point 1): expected 4 numbers (t and 3 coordinates, as in the first "
@@ -74,7 +74,8 @@ CASES = [
     # -- unreachable points -----------------------------------------------------------------
     Case("point_out_of_reach", "unreachable point", ("run", "far.csv"), 2,
          E + "trajectory refused, nothing sent: far: left arm: waypoint 2 (t = 2.000 s): point "
-             "[0.6, -0.08, 0.2] (arm base frame) is outside the workspace: |cos q3| = 7.902 > 1",
+             "[0.6, -0.08, 0.2] (arm base frame) is out of reach: 0.621 m from the shoulder, the "
+             "arm spans 0.110 to 0.310 m",
          {"far.csv": "t,x,y,z\n0,0.1,0,0.15\n1,0.12,0,0.22\n2,0.6,0,0.2\n3,0.1,0,0.15\n"}),
     Case("too_many_waypoints", "unreachable point", ("run", "line_traj", "--points", "100"), 2,
          E + "trajectory refused, nothing sent: line_traj: 100 waypoints, the firmware holds at "
