@@ -212,10 +212,11 @@ static int io_wait(int fd, short ev)
 // Wait for plant traffic: first --spin-us of polling without sleeping, then a blocking poll.
 // In lockstep the next TICK comes some 50 us after our reply; a process that slept on it is
 // woken only after tens of microseconds more (scheduler and cross-core wake-up), paid on every
-// tick. Wall time only: what is read, and when in simulated time, stays the same.
+// tick. Wall time only: what is read, and when in simulated time, stays the same. Paced runs
+// wait for the wall clock anyway and do not spin (the host beside them needs the CPU).
 static int wait_input(void)
 {
-	if (spin_us > 0) {
+	if (spin_us > 0 && pace == 0.0) {
 		struct pollfd p = { .fd = proto_in, .events = POLLIN };
 		double end = now_s() + spin_us * 1e-6;
 		do {

@@ -202,7 +202,7 @@ class Bridge:
             except BlockingIOError:
                 if deadline is None:
                     deadline = time.monotonic() + self.timeout
-                    if self._spin_for_reply():
+                    if not self.pace and self._spin_for_reply():
                         continue
                 left = deadline - time.monotonic()
                 if left <= 0:
@@ -221,7 +221,8 @@ class Bridge:
 
     def _spin_for_reply(self) -> bool:
         """Poll for the bridge's output up to SPIN_S without sleeping: in lockstep the reply is
-        usually microseconds away, and a process that sleeps on it wakes tens of them late."""
+        usually microseconds away, and a process that sleeps on it wakes tens of them late.
+        Not when paced: the reply then waits for the wall clock anyway."""
         end = time.perf_counter() + SPIN_S
         while time.perf_counter() < end:
             if select.select([self._out], [], [], 0)[0]:
