@@ -18,6 +18,10 @@ def test_uploads_clean_and_at_ten_percent(sim_pty):
     assert clean["ok"] == 2 and clean["failed"] == [] and clean["retries"] == [0, 0]
     assert clean["run"]["started"] and clean["run"]["q_des_err_max"] <= 1.0
     assert clean["link"]["invalid_frames"] == 0
+    # 1 % of the bytes hit (the five kinds alike): an item and its request both arrive whole
+    # ~55 % of the time; the host's quick resends and the firmware's re-request carry it through
+    noisy = trial_rate(sim_pty.port, 0.01, 1, seed=5)
+    assert noisy["ok"] == 1, noisy["failed"]
     bad = trial_rate(sim_pty.port, 0.10, 1, seed=2)
     assert bad["ok"] == 0 and len(bad["failed"]) == 1
     assert bad["failed"][0].startswith(("trajectory upload: no answer to",
