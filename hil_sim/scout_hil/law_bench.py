@@ -50,6 +50,16 @@ def to_units(X) -> np.ndarray:
     return np.clip(np.rint(X * scale), -32767, 32767).astype(int)
 
 
+def _overruns(c: dict) -> str:
+    """The overrun figure, or why the run says nothing about it (it did not finish)."""
+    if not c:
+        return "-"
+    if c.get("done"):
+        return str(c.get("overruns"))
+    said = "; ".join(c.get("statustext") or []) or "no STATUSTEXT"
+    return f"run not done: {c.get('final_state')} (the firmware said: {said})"
+
+
 def _states_header(X, XD) -> str:
     def rows(A):
         return ",\n".join("  {" + ", ".join(str(int(v)) for v in r) + "}" for r in to_units(A))
@@ -287,7 +297,9 @@ def main(argv=None) -> int:
           "**Flash / RAM**: the whole firmware built with that law (avr-size; RAM = static .data + "
           ".bss, budget 4096 B); law flash = the law object alone.", "",
           "psa1 (one expansion point, straight-line float code after sympy CSE) is the naive "
-          "baseline.", "",
+          "baseline. A law whose update takes longer than the period leaves the firmware no slack "
+          "to read the link: the host's heartbeats go unread, it holds, and its row says so in "
+          "place of an overrun count (a RESET_STATS read that late has zeroed it).", "",
           "| law | update cycles median | update cycles worst | update worst (ms) | law call cycles worst (1 arm) | law in loop worst (2 arms) | error median | error max | overruns at "
           f"{hz} Hz | peak error (mm) | firmware flash (B) | firmware RAM (B) | law flash (B) |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -295,7 +307,7 @@ def main(argv=None) -> int:
         c = r.get("closed_loop", {})
         md.append(f"| {r['law']} | {c.get('update_cycles_median', '-')} | {c.get('update_cycles_max', '-')} | "
                   f"{_ms(c.get('update_cycles_max'))} | {r['cycles_max']} | {c.get('law_cycles_max', '-')} | "
-                  f"{r['error_median']:.3%} | {r['error_max']:.3%} | {c.get('overruns', '-')} | "
+                  f"{r['error_median']:.3%} | {r['error_max']:.3%} | {_overruns(c)} | "
                   f"{c.get('peak_err_true_mm', '-')} | {c.get('flash_bytes', '-')} | {c.get('ram_bytes', '-')} | "
                   f"{r['flash_bytes']} |")
     md += ["", "Expansion points:", ""] + [f"- {r['law']}: {r['expansion']}" for r in rows]

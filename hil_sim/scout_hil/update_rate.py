@@ -20,6 +20,7 @@ import statistics
 import numpy as np
 
 from . import experiment as ex
+from .mavclient import STATE
 
 F_CPU = 16_000_000
 FL_OVERRUN = 0x0040
@@ -70,6 +71,11 @@ def run(elf, period_ms: int = 5, settle: float = 1.0, payload: float = 0.3, **kw
         "overrun_flag_seen": bool(np.any((tel["flags"][after].astype(int) & FL_OVERRUN) != 0)),
         "telemetry_messages": int(after.sum()),
         "done": res.done,
+        # a law too slow for the period starves the link (received bytes are taken only with
+        # slack before an update): heartbeats go unread, the firmware declares the link lost
+        # and holds, and a RESET_STATS read that late zeroes the overruns before it
+        "final_state": STATE.get(res.client.state, res.client.state),
+        "statustext": sorted({text for _, text in res.client.statustext}),
         "peak_err_true_mm": round(1e3 * res.peak_err_true, 2),
         "peak_err_meas_mm": round(1e3 * res.peak_err_meas, 2),
         "final_err_mm": round(1e3 * res.final_err, 2),
