@@ -115,8 +115,10 @@ def points_file(tmp_path, rows, name="p.csv"):
 
 def test_refuses_a_point_outside_the_workspace(scout3, tmp_path):
     f = points_file(tmp_path, [(0, 0.1, 0, 0.15), (1, 0.12, 0, 0.22), (2, 0.5, 0, 0.3), (3, 0.1, 0, 0.15)])
-    with pytest.raises(PlanError, match=r"^p: left arm: waypoint 2 \(t = 2\.000 s\): point .* is outside "
-                                        r"the workspace"):
+    # the left arm's base is 0.08 m to the world's left: [0.5, -0.08, 0.3] in its frame, the
+    # shoulder 0.06 m up: sqrt(0.5^2 + 0.08^2 + 0.24^2) = 0.560 m > a2 + a3
+    with pytest.raises(PlanError, match=r"^p: left arm: waypoint 2 \(t = 2\.000 s\): point .* is out "
+                                        r"of reach: 0\.560 m from the shoulder"):
         make_plan(scout3, load_trajectory(f), arms="both")
 
 
