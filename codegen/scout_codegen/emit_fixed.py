@@ -154,11 +154,13 @@ def _c_products(law) -> list[str]:
 
 
 C_MAC = r"""/* 16 x 16 -> 32 signed products on the AVR's hardware multiplier, inline (the libgcc call,
- * its register moves and a memory accumulator cost three times as much); portable C elsewhere.
+ * its register moves and a memory accumulator cost three times as much; always_inline: -Os
+ * would call it, ~10 cycles more per product, 1.8 k per update of both arms for 2 KB of flash);
+ * portable C elsewhere.
  * a * b = aH bH 2^16 + (aH bL + aL bH) 2^8 + aL bL, aH, bH signed: MULS/MULSU/MUL, and after
  * each mixed product C holds its sign bit, which SBC extends into the top byte. */
 #ifdef __AVR__
-static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b)
+static inline __attribute__((always_inline)) int32_t scout_mac(int32_t acc, int16_t a, int16_t b)
 {
     uint8_t z;
     __asm__("clr %[z]\n\t"
@@ -176,12 +178,12 @@ static inline int32_t scout_mac(int32_t acc, int16_t a, int16_t b)
     return acc;
 }
 /* (a * b) >> 16, exact (arithmetic shift) */
-static inline int16_t scout_mulhi(int16_t a, int16_t b)
+static inline __attribute__((always_inline)) int16_t scout_mulhi(int16_t a, int16_t b)
 {
     return (int16_t)(scout_mac(0, a, b) >> 16);
 }
 /* the next table word, the pointer advanced (LPM Z+; tables lie in the first 64 KiB) */
-static inline int16_t scout_table_next(const int16_t **p)
+static inline __attribute__((always_inline)) int16_t scout_table_next(const int16_t **p)
 {
     int16_t v;
     __asm__("lpm %A[v], Z+\n\t" "lpm %B[v], Z+" : [v] "=r"(v), "+z"(*p));
