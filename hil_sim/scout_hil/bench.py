@@ -2,7 +2,9 @@
 
 Sections (all by default; `--only speed,laws,...`):
   speed        plant cost per step, lockstep tick cost, bridge speed on the real firmware,
-               simulated seconds per wall second of the 3 s two-arm run
+               simulated seconds per wall second of the 3 s two-arm run (the default firmware
+               at 200 Hz and at the study's 20 Hz, the study's psa1; median of 3), and where
+               the default firmware's awake cycles go (scout_hil.profile)
   laws         the firmware's own control-update cost (SCOUT_TELEMETRY.cycles, SCOUT_STATUS
                .cycles_max, marker pins) per law configuration, each built by
                `make firmware LAW=... BUILD=build/hil/fw-LAW`, in the closed loop
