@@ -36,7 +36,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")    # BLAS threads spin on a 2
 import numpy as np  # noqa: E402
 
 from . import experiment as ex  # noqa: E402
-from .bridge import Bridge  # noqa: E402
+from .bridge import Bridge, parse_stats  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 LAWS = ["psa1", "psa1x4", "psa1g40", "psa1g40q", "closed"]
@@ -140,12 +140,6 @@ def bridge_speed(elf: Path, seconds: float = 3.0) -> dict:
             "bridge_cpu_us_per_tick": round(cpu / seconds / 1000 * 1e6, 1)}
 
 
-def awake_stats(log: str) -> dict:
-    """The bridge's --stats line: the firmware's awake share and simavr's speed on those cycles."""
-    m = re.search(r"firmware awake ([\d.]+) % of the simulated cycles \((\d+) of (\d+)\)", log)
-    return {"firmware_awake_pct": float(m.group(1)), "awake_cycles": int(m.group(2))} if m else {}
-
-
 def timed_run(elf, **kw) -> dict:
     c0, p0 = children_cpu(), time.process_time()
     r = ex.run_line(elf, keep=False, stats=True, **kw)
@@ -159,17 +153,16 @@ def timed_run(elf, **kw) -> dict:
            "x_real_time_if_bridge_alone_on_a_core": round(r.sim_s / cpu_b, 2),
            "x_real_time_if_python_alone_on_a_core": round(r.sim_s / cpu_p, 2),
            "overruns": r.overruns, "update_cycles_max": r.cycles_max}
-    a = awake_stats(r.bridge_log)
-    out.update(a)
+    st = parse_stats(r.bridge_log)
+    out.update({k: st[k] for k in ("firmware_awake_pct", "awake_cycles") if k in st})
     # the bridge's own clock of its simulating time (its CPU time also holds the polling for
     # the next tick, bridge.c wait_input)
-    m = re.search(r"simulating ([\d.]+) s \(effective", r.bridge_log)
-    if m and float(m.group(1)) > 0:
-        busy = float(m.group(1))
+    busy = st.get("simulating_s", 0.0)
+    if busy > 0:
         out["bridge_busy_us_per_tick"] = round(busy / ticks * 1e6, 1)
         out["x_real_time_if_bridge_alone_on_a_core"] = round(r.sim_s / busy, 2)
-        if a:   # simavr executes the awake cycles; asleep, time jumps to the next event
-            out["awake_MHz_per_bridge_cpu"] = round(a["awake_cycles"] / busy / 1e6, 1)
+        if "awake_cycles" in st:   # simavr executes the awake cycles; asleep, time jumps ahead
+            out["awake_MHz_per_bridge_cpu"] = round(st["awake_cycles"] / busy / 1e6, 1)
     return out
 
 
@@ -205,9 +198,9 @@ def speed(elf) -> dict:
                    x_real_time_all=[r["x_real_time"] for r in rows])
         res["runs"][key] = med
     # where the product firmware's awake cycles go (the bridge's --profile; slower, not timed)
-    e, info = build_firmware("psa1g40q")
-    if info["built"]:
-        p = profile.run(e, 5)
+    product = res["runs"]["product"]
+    if "error" not in product:
+        p = profile.run(Path(product["elf"]), product["period_ms"])
         res["profile_product"] = {k: v for k, v in p.items() if k != "functions"}
         res["profile_product"]["top"] = p["functions"][:12]
     # the simulator's own ceiling: the same plant and lockstep with a firmware that sleeps

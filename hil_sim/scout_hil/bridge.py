@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import select
 import struct
 import subprocess
@@ -79,6 +80,19 @@ class TickReply(NamedTuple):
 
     def width_us(self, i: int, f_cpu: int = 16_000_000) -> float:
         return self.servos[i].width_cycles * 1e6 / f_cpu
+
+
+def parse_stats(log: str) -> dict:
+    """What the bridge's --stats lines (stderr at exit) say: the firmware's awake share and
+    cycles, and the wall seconds it spent simulating (not waiting for the plant)."""
+    out = {}
+    m = re.search(r"firmware awake ([\d.]+) % of the simulated cycles \((\d+) of (\d+)\)", log)
+    if m:
+        out.update(firmware_awake_pct=float(m.group(1)), awake_cycles=int(m.group(2)))
+    m = re.search(r"simulating ([\d.]+) s \(effective", log)
+    if m:
+        out["simulating_s"] = float(m.group(1))
+    return out
 
 
 def parse_tick_reply(p) -> TickReply:

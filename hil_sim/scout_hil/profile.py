@@ -22,6 +22,8 @@ from pathlib import Path
 
 from scout_codegen.outputs import write_atomic
 
+from .bridge import parse_stats
+
 REPO = Path(__file__).resolve().parents[2]
 VECTOR_HEADER = Path("/usr/lib/avr/include/avr/iom2560.h")
 
@@ -91,8 +93,7 @@ def run(elf, period_ms: int | None, case: str = "both", payload: float = 0.3,
         r = ex.run_line(elf, case=case, payload=payload, settle=settle, keep=False, stats=True,
                         profile=prof, params=params, **kw)
         rows = read_profile(prof)
-    m = re.search(r"firmware awake ([\d.]+) % of the simulated cycles \((\d+) of (\d+)\)",
-                  r.bridge_log)
+    st = parse_stats(r.bridge_log)
     fns = by_function(rows, elf)
     total = sum(e["cycles"] for e in fns)
     for e in fns:
@@ -101,8 +102,8 @@ def run(elf, period_ms: int | None, case: str = "both", payload: float = 0.3,
     return {"elf": str(elf), "case": case, "payload": payload,
             "period_ms": period_ms or "run_line default",
             "simulated_s": r.sim_s, "awake_cycles": total,
-            "bridge_awake_cycles": int(m.group(2)) if m else None,
-            "awake_pct": float(m.group(1)) if m else None,
+            "bridge_awake_cycles": st.get("awake_cycles"),
+            "awake_pct": st.get("firmware_awake_pct"),
             "awake_cycles_per_sim_s": round(total / r.sim_s), "functions": fns}
 
 
@@ -118,13 +119,9 @@ def markdown(res: dict, top: int = 30) -> str:
              "| function | interrupt | cycles / sim s | share of awake | calls / sim s | cycles / call |",
              "|---|---|---|---|---|---|"]
     for e in res["functions"][:top]:
-        per = res["simulated_s"]
-        calls = e["calls"] / per
+        per_call = f"{e['cycles'] / e['calls']:.0f}" if e["calls"] else ""
         lines.append(f"| {e['function']} | {e.get('interrupt', '')} | {e['cycles_per_sim_s']} | "
-                     f"{e['pct_awake']} % | {calls:.0f} | "
-                     f"{e['cycles'] / e['calls']:.0f} |" if e["calls"] else
-                     f"| {e['function']} | {e.get('interrupt', '')} | {e['cycles_per_sim_s']} | "
-                     f"{e['pct_awake']} % | 0 | |")
+                     f"{e['pct_awake']} % | {e['calls'] / res['simulated_s']:.0f} | {per_call} |")
     return "\n".join(lines) + "\n"
 
 

@@ -68,10 +68,7 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     count_msg = m.MAVLink_scout_traj_count_message(sysid, compid, traj_id, count, float(enc.ff_scale))
     t_start = time.monotonic()
     retries0 = link.stats.retries
-    last_sent = count_msg
-    link.send(count_msg)
-    sent_at = first_sent = time.monotonic()
-    tries = 0
+    last_sent, sent_at, first_sent, tries = count_msg, 0.0, 0.0, 0
     requests = 0
     restarts = 0
 
@@ -92,6 +89,7 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
 
+    send(count_msg, True)
     while True:
         msg = link.wait_for(ours, resend_timeout(link.stats.rtt, timeout))
         if msg is None:
