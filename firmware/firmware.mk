@@ -45,7 +45,7 @@ FW_LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map=$(FW_OUT)/scout.map \
 
 LAW_GEN := $(GEN)/scout_law.h $(GEN)/scout_law.c $(GEN)/scout_robot.h $(GEN)/scout_contract.h
 MAVGEN_STAMP := $(MAVGEN_DIR)/.stamp
-CODEGEN_DEPS := $(wildcard codegen/scout_codegen/*.py codegen/scout_codegen/templates/*) \
+CODEGEN_DEPS := $(wildcard codegen/scout_model/*.py codegen/scout_codegen/*.py codegen/scout_codegen/templates/*) \
   $(wildcard codegen/robots/$(ROBOT).toml) $(FW_DIALECT) firmware/dialect/contract.toml
 
 .PHONY: firmware firmware-gen flash fw-port-given fw-size fw-always firmware-sim-harness

@@ -6,8 +6,8 @@ import ast
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = {"scout_codegen": "codegen/scout_codegen", "scout_hil": "hil_sim/scout_hil",
-            "scout_host": "host/scout_host"}
+PACKAGES = {"scout_model": "codegen/scout_model", "scout_codegen": "codegen/scout_codegen",
+            "scout_hil": "hil_sim/scout_hil", "scout_host": "host/scout_host"}
 
 
 def modules() -> dict[str, Path]:

@@ -1,9 +1,11 @@
-"""scout_codegen: robot description -> symbolic model -> SDC -> SDRE laws -> C and Python."""
-from .laws import make_law, psa_law
-from .model import Robot, load_robot
-from .riccati import exact_sdre_gain
-from .robot import RobotDescriptionError, load_spec
-from .sdc import sdc
+"""scout_codegen: the emitters. A law from scout_model -> C and Python units, the robot header
+and the wire contract's header, written to build/gen at build time.
+
+The model's public names stay importable from here too: user scripts were written against
+`scout_codegen.load_robot`, `sdc`, `exact_sdre_gain` and `psa_law` before the model had a
+package of its own (these are the same objects, not copies)."""
+from scout_model import (Robot, RobotDescriptionError, exact_sdre_gain, load_robot, load_spec,
+                         make_law, psa_law, sdc)
 
 __all__ = ["Robot", "RobotDescriptionError", "exact_sdre_gain", "load_robot", "load_spec",
            "make_law", "psa_law", "sdc"]

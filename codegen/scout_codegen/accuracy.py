@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .ik import joint_samples
-from .laws import make_law
-from .model import load_robot
-from .outputs import write_atomic
-from .trajectory import load_trajectory
+from scout_model.ik import joint_samples
+from scout_model.laws import make_law
+from scout_model.model import load_robot
+from scout_model.files import write_atomic
+from scout_model.trajectory import load_trajectory
 
 
 def test_states(robot, traj, samples: int, seed: int):

@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .outputs import write_atomic
+from scout_model.files import write_atomic
 
 LAWS = ["psa0", "psa1", "psa2", "psa3", "psa1x4", "psa2x4", "closed"]
 
@@ -40,7 +40,7 @@ def _avr_text_size(c_file: Path) -> int | None:
 
 def main(out_dir="build/bench", with_arm7=True) -> dict:
     from .emit import build_program, emit_c
-    from .model import load_robot
+    from scout_model.model import load_robot
     from .program import op_counts
     out = Path(out_dir)
     res = {"machine": {"cpus": os.cpu_count()}, "pipeline": {}, "laws": {}}
@@ -51,11 +51,11 @@ def main(out_dir="build/bench", with_arm7=True) -> dict:
                 f"main(['emit-c', '--robot', 'scout3', '--law', 'psa1', '--out', {gen!r}])", cache)
     with tempfile.TemporaryDirectory() as cache:
         res["pipeline"]["scout3_derivation_s"] = _timed(
-            "from scout_codegen.model import load_robot; load_robot('scout3')", cache)
+            "from scout_model.model import load_robot; load_robot('scout3')", cache)
     if with_arm7:
         with tempfile.TemporaryDirectory() as cache:
             res["pipeline"]["arm7_derivation_s"] = _timed(
-                "from scout_codegen.model import load_robot; load_robot('arm7')", cache)
+                "from scout_model.model import load_robot; load_robot('arm7')", cache)
     robot = load_robot("scout3")
     for name in LAWS:
         t = time.perf_counter()

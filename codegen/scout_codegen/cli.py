@@ -20,8 +20,8 @@ def _law_kw(args) -> dict:
 def cmd_emit_c(args) -> int:
     from .emit import build_program, emit_c, emit_python, robot_header, description_digest
     from .emit_contract import contract_header
-    from .model import load_robot
-    from .outputs import write_atomic
+    from scout_model.model import load_robot
+    from scout_model.files import write_atomic
     robot = load_robot(args.robot)
     lp = build_program(robot, args.law, **_law_kw(args))
     digest = description_digest(robot, args.law, _law_kw(args))
@@ -38,7 +38,7 @@ def cmd_emit_c(args) -> int:
 
 def cmd_params_table(args) -> int:
     from .emit_contract import markdown_tables
-    from .model import load_robot
+    from scout_model.model import load_robot
     print(markdown_tables(load_robot(args.robot)), end="")
     return 0
 
@@ -51,7 +51,7 @@ def cmd_accuracy(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .simulate import simulate_arm, print_summary, plot_run
+    from scout_model.simulate import simulate_arm, print_summary, plot_run
     res = simulate_arm(args.robot, args.traj, args.law, payload=args.payload, dt=args.dt,
                        arm=args.arm, expansion=args.expansion)
     print_summary(res)
@@ -62,7 +62,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .simulate import simulate_arm, print_summary, plot_run
+    from scout_model.simulate import simulate_arm, print_summary, plot_run
     out = Path(args.out)
     ns = argparse.Namespace(robot=args.robot, law=args.law, out=str(out / "gen"),
                             expansion="middle", traj="line_traj")
@@ -75,9 +75,9 @@ def cmd_demo(args) -> int:
 
 
 def main(argv=None) -> int:
-    from .robot import RobotDescriptionError
-    from .trajectory import TrajectoryError
-    from .ik import IKError
+    from scout_model.robot import RobotDescriptionError
+    from scout_model.trajectory import TrajectoryError
+    from scout_model.ik import IKError
 
     ap = argparse.ArgumentParser(prog="scout-codegen", description=__doc__, epilog=EXAMPLES,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)

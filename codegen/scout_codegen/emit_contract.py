@@ -9,7 +9,7 @@ names, and the parameter table: index names, names, ranges, integer flags, defau
 from __future__ import annotations
 
 from .contract import Contract, contract
-from .outputs import c_float
+from .c_literal import c_float
 
 # default_from (contract.toml) -> the value for one joint of the robot description
 CHANNEL_DEFAULTS = {

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from .outputs import c_float
+from .c_literal import c_float
 
 # Constant tables live in flash on the AVR (8 KiB of RAM), plain arrays elsewhere.
 C_FLASH = """#ifdef __AVR__

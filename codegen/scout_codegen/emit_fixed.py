@@ -22,7 +22,7 @@ import numpy as np
 
 from .emit_table import c_node_lookup, strides as grid_strides
 from .emit_units import ACC_FRAC, QD_UNITS, Q_UNITS, scale_q8, shift_for
-from .outputs import c_float as _f
+from .c_literal import c_float as _f
 
 AVR_OBJECT_MAX = 32767          # bytes: avr-gcc's largest object
 E_POS_RANGE = 0.5               # rad, tracking-error range of the Q15 encoding

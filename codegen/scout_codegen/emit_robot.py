@@ -1,7 +1,7 @@
 """The robot's calibration and limits as the firmware's C header (scout_robot.h)."""
 from __future__ import annotations
 
-from .outputs import c_float
+from .c_literal import c_float
 
 
 def robot_header(robot, digest: str) -> str:

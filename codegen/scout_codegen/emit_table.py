@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .outputs import c_float as _f
+from .c_literal import c_float as _f
 
 AVR_NEAR_FLASH = 64 * 1024
 

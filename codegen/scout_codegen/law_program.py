@@ -12,7 +12,7 @@ import numpy as np
 import sympy as sp
 
 from .emit_coulomb import coulomb_c, coulomb_calls, coulomb_py
-from .laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
+from scout_model.laws import ClosedFormLaw, GridPSALaw, MultiPSALaw, PSALaw, make_law
 from .program import Program, op_counts
 
 

@@ -67,7 +67,7 @@ def main(argv=None) -> int:
 
     from .api import start
     from .bridge import BridgeError
-    from scout_codegen import load_robot
+    from scout_model import load_robot
 
     stop = False
 

@@ -337,7 +337,7 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
     the port resets the board, as the Mega's DTR circuit does (default: on with board="stock").
     Other keywords go to HilSim (stiffness/damping scales, pot_errors, servo_overrides, ...).
     """
-    from scout_codegen import load_robot
+    from scout_model import load_robot
     if uart not in ("pty", "stream"):
         raise ValueError("uart must be 'pty' or 'stream'")
     if servo_set not in SERVO_SETS:

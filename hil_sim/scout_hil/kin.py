@@ -2,7 +2,7 @@
 printed as C and loaded with ctypes, for the plant's couplings (the two-arm grasp): per arm the
 end-effector position (world frame: the arm's base added), its velocity J qd and the position
 Jacobian J (3 x n), all arms in one call. Built once per model into the model cache directory
-(scout_codegen's, keyed by the source's hash), as scout_codegen.compiled does for the dynamics.
+(scout_codegen's, keyed by the source's hash), as scout_model.compiled does for the dynamics.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import ctypes
 
 import numpy as np
 import sympy as sp
-from scout_codegen.compiled import shared_library
+from scout_model.compiled import shared_library
 from sympy.printing.c import C99CodePrinter
 
 

@@ -28,11 +28,11 @@ import numpy as np
 
 from scout_codegen.accuracy import test_states
 from scout_codegen.emit import build_program, description_digest, emit_c, law_op_counts
-from scout_codegen.laws import make_law
-from scout_codegen.model import load_robot
+from scout_model.laws import make_law
+from scout_model.model import load_robot
 from scout_codegen.emit_units import QD_UNITS, Q_UNITS, U_UNITS
-from scout_codegen.outputs import write_atomic
-from scout_codegen.sdc import u_add
+from scout_model.files import write_atomic
+from scout_model.sdc import u_add
 
 from .bridge import Bridge
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from scout_codegen import load_robot
-from scout_codegen.ik import joint_samples
-from scout_codegen.trajectory import load_trajectory
+from scout_model import load_robot
+from scout_model.ik import joint_samples
+from scout_model.trajectory import load_trajectory
 
 N_POINTS = 20
 

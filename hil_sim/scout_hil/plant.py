@@ -8,9 +8,9 @@ servo's output shaft) and a spring k (th - q) drives the link, on which the exte
     M(q) qdd = k (th - q) + tau_stop + J^T f_a - c - g - b(qd),   J_r thdd = tau_servo(th, thd) - k (th - q)
 
 M, c, g, b (friction, the model's hard sign) and the payload come from the one shared model:
-`scout_codegen.compiled.compiled_dynamics(robot).accel*` (the model printed as C) by default
+`scout_model.compiled.compiled_dynamics(robot).accel*` (the model printed as C) by default
 (model_eval="compiled"), or the numpy model evaluated at every RK4 stage (model_eval="stage",
-the reference the tests compare against). Integration: `scout_codegen.integrate.rk4_step`,
+the reference the tests compare against). Integration: `scout_model.integrate.rk4_step`,
 the one integrator, every quantity re-evaluated at every stage.
 
 Joint hard stops: each joint meets a stiff spring-damper (k_stop, d_stop) outside
@@ -32,7 +32,7 @@ limp and its joint moves under gravity and friction.
 from __future__ import annotations
 
 import numpy as np
-from scout_codegen.integrate import rk4_step
+from scout_model.integrate import rk4_step
 
 from .pot import PotBank
 from .servo import ServoBank
@@ -290,14 +290,14 @@ class Plant:
 
 class _CPlant:
     """plant_rhs.c loaded with ctypes: the per-stage work in one call (servo loops, stops, grasp,
-    then scout_codegen's compiled qdd); the RK4 stages stay scout_codegen.integrate.rk4_step."""
+    then scout_codegen's compiled qdd); the RK4 stages stay scout_model.integrate.rk4_step."""
 
     MAX_CH, MAX_ARMS, MAX_N = 16, 4, 8
 
     def __init__(self, plant: "Plant", robot):
         import ctypes
 
-        from scout_codegen.compiled import compiled_dynamics
+        from scout_model.compiled import compiled_dynamics
         lib = _build_rhs()
         A, n, N = plant.A, plant.n, plant.N
         if N > self.MAX_CH or A > self.MAX_ARMS or n > self.MAX_N:
@@ -396,7 +396,7 @@ def _build_rhs():
         return _RHS_LIB
     from pathlib import Path
 
-    from scout_codegen.compiled import shared_library
+    from scout_model.compiled import shared_library
     src = Path(__file__).with_name("plant_rhs.c").read_text()
     _RHS_LIB = shared_library("plant-rhs", src, ("-Wall", "-Wextra", "-Werror"))
     return _RHS_LIB

@@ -20,7 +20,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from scout_codegen.outputs import write_atomic
+from scout_model.files import write_atomic
 
 from .bridge import parse_stats
 

@@ -45,7 +45,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scout_codegen.robot import SERVO_DRIVES, Servo
+from scout_model.robot import SERVO_DRIVES, Servo
 
 NUMBERS = ("study", "datasheet")
 DRIVES = SERVO_DRIVES + ("pd",)
@@ -56,7 +56,7 @@ PD_LOOP_DAMPING = 0.02      # N m s/rad: experiment.md's reference model (ASSUME
 @dataclass(frozen=True)
 class ServoParams(Servo):
     """The description's servo (calibration, deadband, loop gain, drive style:
-    scout_codegen.robot.Servo) with what the plant adds: the motor line in use, the loop scaled
+    scout_model.robot.Servo) with what the plant adds: the motor line in use, the loop scaled
     for a sensitivity study, a calibration offset the firmware does not know, the pulse widths a
     servo accepts."""
     stall_torque: float = 0.0       # N m: the motor line in use ("study" or "datasheet")

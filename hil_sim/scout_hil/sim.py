@@ -89,7 +89,7 @@ class HilSim:
                  servo_overrides=None, pipeline: bool = True, model_eval: str = "compiled",
                  flexible: bool = False, record: bool = True, plant_kw=None, **bridge_kw):
         if robot is None:
-            from scout_codegen import load_robot
+            from scout_model import load_robot
             robot = load_robot("scout3_flex" if flexible else "scout3")
         self.robot = robot
         desc = list(robot.arms)

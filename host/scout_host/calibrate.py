@@ -359,7 +359,7 @@ def hold_sample(runner, prm: dict, hold_s: float, timeout: float = 8.0) -> dict:
 
 
 def cmd_calibrate(args) -> int:
-    from scout_codegen import load_robot
+    from scout_model import load_robot
     robot = load_robot(args.robot)
     if args.apply:
         return apply_file(args, Path(args.apply))

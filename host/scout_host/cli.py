@@ -6,9 +6,9 @@ import argparse
 import importlib
 import sys
 
-from scout_codegen.ik import IKError
-from scout_codegen.robot import RobotDescriptionError
-from scout_codegen.trajectory import TrajectoryError
+from scout_model.ik import IKError
+from scout_model.robot import RobotDescriptionError
+from scout_model.trajectory import TrajectoryError
 
 from .errors import UserError
 

@@ -63,7 +63,7 @@ def cmd_monitor(args) -> int:
     rec = None
     if args.log:
         from pathlib import Path
-        from scout_codegen import load_robot
+        from scout_model import load_robot
         from .record import Recorder
         Path(args.log).mkdir(parents=True, exist_ok=True)
         rec = Recorder(args.log, load_robot("scout3"))

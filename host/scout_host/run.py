@@ -95,8 +95,8 @@ def parse_qbar(values):
 
 def build_plan(args):
     """Robot, trajectory and validated plan from the shared options (UserError on bad input)."""
-    from scout_codegen import load_robot
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model import load_robot
+    from scout_model.trajectory import load_trajectory
     from .plan import PlanError, make_plan
     robot = load_robot(args.robot)
     traj = load_trajectory(args.traj)

@@ -43,7 +43,7 @@ def register(sub) -> None:
 
 
 def cmd_list(args) -> int:
-    from scout_codegen.trajectory import list_trajectories, load_trajectory
+    from scout_model.trajectory import list_trajectories, load_trajectory
     print(f"{'name':14s} {'robot':8s} {'duration':>8s}  description")
     for name in list_trajectories():
         tr = load_trajectory(name)

@@ -10,7 +10,7 @@ import pytest
 
 from scout_codegen.contract import ContractError, contract, load
 from scout_codegen.emit_contract import contract_header, markdown_tables
-from scout_codegen.model import load_robot
+from scout_model.model import load_robot
 
 REPO = Path(__file__).resolve().parents[2]
 

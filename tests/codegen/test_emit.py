@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from scout_codegen.emit import build_program, description_digest, emit_c, emit_python
-from scout_codegen.laws import make_law
-from scout_codegen.model import load_robot
+from scout_model.laws import make_law
+from scout_model.model import load_robot
 from scout_codegen.program import op_counts
 
 LAWS = ["psa0", "psa1", "psa2", "closed", "psa1x4", "psa1g40", "psa1g40q"]

@@ -335,7 +335,7 @@ def test_stiffness_mapping_offsets_target(fw):
     # The pre-load is the law's torque at zero error, u_add(x_des) = g(q_des) + Coulomb(qd_des),
     # not its feedback (PROTOCOL.md): gravity from the model; the Coulomb part (<= 0.01 N m, its
     # sign unknown here: telemetry has no qd_des) is within the 3-tick tolerance.
-    from scout_codegen import load_robot
+    from scout_model import load_robot
     robot = load_robot("scout3")
     for a in range(2):
         q_des = [t.q_des[3 * a + j] * 1e-4 for j in range(3)]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from scout_codegen.model import load_robot
+from scout_model.model import load_robot
 
 TOML = Path(__file__).resolve().parents[2] / "firmware" / "dialect" / "contract.toml"
 

@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 
 from scout_codegen.emit_contract import contract_header
-from scout_codegen.model import load_robot
+from scout_model.model import load_robot
 from scout_hil.bridge import Bridge
 from scout_hil.law_bench import CORE, F_CPU, _symbol
 

@@ -6,7 +6,7 @@ import struct
 
 import numpy as np
 import pytest
-from scout_codegen import load_robot
+from scout_model import load_robot
 
 from scout_hil.grasp import GraspedObject
 from scout_hil.plant import ArmPlant, Plant

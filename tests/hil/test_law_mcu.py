@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 
 from scout_codegen.accuracy import test_states as accuracy_states
-from scout_codegen.model import load_robot
+from scout_model.model import load_robot
 from scout_hil.law_bench import measure, to_units
 
 

@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from scout_codegen.model import load_robot
+from scout_model.model import load_robot
 from scout_hil.bridge import Bridge
 from scout_hil.line_traj import line_waypoints
 from scout_hil.law_bench import (CORE, CORE_SOURCES, F_CPU, UPDATE_HARNESS, _symbol,

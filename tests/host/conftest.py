@@ -7,14 +7,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "tests" / "codegen"))       # refmodel.py: independent reference
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # hosttest.py: the CLI runners
-
-
-@pytest.fixture(scope="session")
-def scout3():
-    from scout_codegen import load_robot
-    return load_robot("scout3")
 
 
 BUILT = ("build/firmware/scout.elf", "build/hil/scout-bridge",

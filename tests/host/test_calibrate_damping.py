@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from scout_codegen import load_robot
-from scout_codegen.integrate import rk4_step
+from scout_model import load_robot
+from scout_model.integrate import rk4_step
 
 from scout_host.calibrate import E_CLIP_RAD, fit_slew, slew_plan, slew_tests
 

@@ -1,5 +1,5 @@
 """Planning and validation against independent references: the reference D-H model
-(tests/codegen/refmodel.py), the study's stated joints, the object's weight, the protocol's CRC
+(tests/model/refmodel.py), the study's stated joints, the object's weight, the protocol's CRC
 recipe."""
 import struct
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import refmodel as ref
-from scout_codegen.trajectory import TrajectoryError, load_trajectory
+from scout_model.trajectory import TrajectoryError, load_trajectory
 from scout_host.plan import PlanError, encode, joint_move, make_plan
 
 Q_L0 = np.array([-0.6747, -2.4951, 2.3529])     # scout.md

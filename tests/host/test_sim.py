@@ -250,8 +250,8 @@ def test_soft_limits_of_the_firmware_refuse_before_anything_moves(sim_built, tmp
     """The host's plan checks use the description; the firmware has its own soft limits (its
     parameters). Lowered on the firmware, they refuse the run before any motion, naming the
     waypoint and joint; sent anyway, the firmware's upload check refuses it too."""
-    from scout_codegen import load_robot
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model import load_robot
+    from scout_model.trajectory import load_trajectory
     from scout_host.link import Link, UploadRejected, upload
     from scout_host.plan import encode, make_plan
     from scout_host.simulator import Simulator

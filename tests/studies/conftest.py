@@ -1,5 +1,5 @@
 """Fixtures of the study tests: single-threaded BLAS (tiny Riccati solves), shared robot models,
-a local Dask cluster."""
+a local Dask cluster. The robots are the session's (tests/conftest.py), by shorter names."""
 import pytest
 
 from scout_host.studies.runner import single_thread_blas
@@ -8,26 +8,23 @@ single_thread_blas()
 
 
 @pytest.fixture(scope="session")
-def scout():
-    from scout_codegen.model import load_robot
-    return load_robot("scout3")
+def scout(scout3):
+    return scout3
 
 
 @pytest.fixture(scope="session")
-def planar():
-    from scout_codegen.model import load_robot
-    return load_robot("planar3")
+def planar(planar3):
+    return planar3
 
 
 @pytest.fixture(scope="session")
-def scout_flex():
-    from scout_codegen.model import load_robot
-    return load_robot("scout3_flex")
+def scout_flex(scout3_flex):
+    return scout3_flex
 
 
 @pytest.fixture(scope="session")
 def line():
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model.trajectory import load_trajectory
     return load_trajectory("line_traj")
 
 

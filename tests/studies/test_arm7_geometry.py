@@ -5,9 +5,9 @@ so this stays fast on a machine without the model cache."""
 import numpy as np
 import sympy as sp
 
-from scout_codegen.kinematics import frames
-from scout_codegen.robot import load_spec
-from scout_codegen.trajectory import load_trajectory
+from scout_model.kinematics import frames
+from scout_model.robot import load_spec
+from scout_model.trajectory import load_trajectory
 
 
 def ee_world(spec):

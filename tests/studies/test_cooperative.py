@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from scout_codegen.cooperative import (RigidObject, distribute, embed_wrench, equal_split,
+from scout_model.cooperative import (RigidObject, distribute, embed_wrench, equal_split,
                                        object_wrench, optimal_load_distribution, task_rows)
-from scout_codegen.ik import scout_ik
+from scout_model.ik import scout_ik
 
 
 def scout_states(robot, rng, k):

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from scout_codegen.dlcc import Search, run_searches
-from scout_codegen.ik import scout_ik
+from scout_host.studies.dlcc import Search, run_searches
+from scout_model.ik import scout_ik
 from scout_host.studies.runner import Runner
 from scout_host.studies.tasks import RunSpec, evaluate
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from scout_codegen.model import Robot, perturbed_robot
+from scout_model.model import Robot, perturbed_robot
 from scout_host.studies.runner import Runner
 from scout_host.studies.tasks import RunSpec, evaluate, run
 from scout_host.studies.uncertainty import Uncertainty, angle_sigma, sensor_noise, velocity_estimate

@@ -4,13 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from scout_codegen.cooperative import RigidObject
-from scout_codegen.laws import make_law
-from scout_codegen.multiarm import (UniformSDRE, arm_trajectory, optimal_column, plan_arm,
+from scout_model.cooperative import RigidObject
+from scout_model.laws import make_law
+from scout_model.multiarm import (UniformSDRE, arm_trajectory, optimal_column, plan_arm,
                                     simulate_arms)
-from scout_codegen.sdc import sdc, sdc_uniform, u_add
-from scout_codegen.simulate import simulate_arm
-from scout_codegen.trajectory import load_trajectory
+from scout_model.sdc import sdc, sdc_uniform, u_add
+from scout_model.simulate import simulate_arm
+from scout_model.trajectory import load_trajectory
 
 
 def test_single_arm_regression_of_the_measured_dlcc_margin():

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from scout_codegen.multiarm import plan_arm
-from scout_codegen.trajectory import load_trajectory
+from scout_model.multiarm import plan_arm
+from scout_model.trajectory import load_trajectory
 from scout_host.studies.planar_alone import by_hand_t0, capacity
 
 

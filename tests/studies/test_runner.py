@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from scout_codegen.dlcc import Search, run_searches
+from scout_host.studies.dlcc import Search, run_searches
 from scout_host.studies.report import CaseResult, Row
 from scout_host.studies.runner import Runner
 from scout_host.studies.tasks import RunSpec, evaluate

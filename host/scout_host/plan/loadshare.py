@@ -1,6 +1,6 @@
 """The object's wrench and each arm's share of it: the feed-forward torque a waypoint carries.
 
-Everything physical comes from scout_codegen.cooperative (the one implementation): the lumped
+Everything physical comes from scout_model.cooperative (the one implementation): the lumped
 object's wrench f_e = -m (pdd - g_vec) on the grippers (control.md eq. 1), and its split by the
 optimal load distribution (OLD, eqs 7-9, weights Qbar) or equally (f_e / 2, no squeeze). One
 arm alone carries all of f_e. The feed-forward of arm i is the object part only,
@@ -16,7 +16,7 @@ TASK = "position"            # Scout: force only, the square 3 x 3 translational
 
 def object_wrench(robot, mass: float, pdd: np.ndarray) -> np.ndarray:
     """f_e (K, 3) of a lumped mass moving with acceleration pdd (K, 3), N."""
-    from scout_codegen.cooperative import RigidObject, object_wrench as wrench
+    from scout_model.cooperative import RigidObject, object_wrench as wrench
     obj = RigidObject.lumped(mass)
     return np.array([wrench(obj, TASK, robot.spec.gravity, a) for a in np.asarray(pdd, float)])
 
@@ -33,7 +33,7 @@ def share(robot, f_e: np.ndarray, qs, qds, qdds, qbars, method: str = "old"):
     or diagonal). Returns (f_e per arm (A, K, 3), internal force of the first arm (K, 3) or
     None: its squeeze share f_e,1 - f_e / A, the others' summing to its opposite).
     """
-    from scout_codegen.cooperative import equal_split, optimal_load_distribution
+    from scout_model.cooperative import equal_split, optimal_load_distribution
     f_e = np.asarray(f_e, dtype=float)
     A = len(qs)
     if A == 1:

@@ -1,6 +1,6 @@
 """A run's plan: the trajectory sampled into waypoints for every arm, with feed-forward shares.
 
-Waypoint k of arm a: time t_k, joints q (the one IK, scout_codegen.ik.joint_samples, with the
+Waypoint k of arm a: time t_k, joints q (the one IK, scout_model.ik.joint_samples, with the
 arm's base from the robot description), qd and qdd from the analytic profile, the object's
 feed-forward torque share. Arms that do not take part hold the pose they are in (filled in when
 the firmware reports it: `Plan.channels(hold_q)`). Everything is validated before anything is
@@ -122,7 +122,7 @@ def _ik_message(traj, arm: str, msg: str) -> str:
 def make_plan(robot, traj, arms: str = "both", load: float = 0.0, points: int | None = None,
               qbars=None, share: str = "old", capacity: int = 64) -> Plan:
     """Sample, share the load, validate. Raises PlanError (naming the waypoint) when invalid."""
-    from scout_codegen.ik import IKError, joint_samples
+    from scout_model.ik import IKError, joint_samples
 
     active = resolve_arms(robot, arms)
     if traj.dim != 3:

@@ -69,7 +69,7 @@ def main(argv=None) -> int:
             res[name] = json.loads(f.read_text())
     res["table"] = table_rows(res)
     res["load_avg_end"] = [round(x, 2) for x in os.getloadavg()]
-    from scout_codegen.outputs import write_atomic
+    from scout_model.files import write_atomic
     write_atomic(out / "results.json", json.dumps(res, indent=2, default=str) + "\n")
     write_atomic(out / "results.md", markdown(res))
     print((out / "results.md").read_text())

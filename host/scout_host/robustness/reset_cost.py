@@ -60,7 +60,7 @@ class _Watch:
 
 
 def _sim_kw(board, flash, elf, arms, payload, grasp):
-    from scout_codegen import load_robot
+    from scout_model import load_robot
     from scout_hil.api import line_traj_start
     robot = load_robot("scout3")
     kw = dict(robot=robot, arms=arms, payload=payload, grasp=grasp, q0=line_traj_start(robot),

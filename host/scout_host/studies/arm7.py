@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from scout_codegen.ik import joint_samples
-from scout_codegen.model import load_robot
-from scout_codegen.trajectory import load_trajectory
+from scout_model.ik import joint_samples
+from scout_model.model import load_robot
+from scout_model.trajectory import load_trajectory
 
 from .registry import case
 from .report import CaseResult, Row, plot_runs

@@ -22,10 +22,10 @@ OUT = ROOT / "build" / "bench"
 
 
 def law_costs(robot_name: str, traj: str, laws, ik_task="position", samples: int = 40) -> list[dict]:
-    from scout_codegen.ik import joint_samples
-    from scout_codegen.model import load_robot
-    from scout_codegen.multiarm import build_law
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model.ik import joint_samples
+    from scout_model.model import load_robot
+    from scout_model.multiarm import build_law
+    from scout_model.trajectory import load_trajectory
     r = load_robot(robot_name)
     tr = load_trajectory(traj)
     arm = r.arms[0]
@@ -48,9 +48,9 @@ def law_costs(robot_name: str, traj: str, laws, ik_task="position", samples: int
 
 
 def state_sizes() -> list[dict]:
-    from scout_codegen.ik import joint_samples
-    from scout_codegen.model import load_robot
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model.ik import joint_samples
+    from scout_model.model import load_robot
+    from scout_model.trajectory import load_trajectory
 
     from .timing import solve_times
     rows = []
@@ -73,7 +73,7 @@ def state_sizes() -> list[dict]:
 
 
 def _offset(tr, i):
-    from scout_codegen.multiarm import arm_trajectory
+    from scout_model.multiarm import arm_trajectory
     return arm_trajectory(tr, np.pi if i == 1 else 0.0)
 
 

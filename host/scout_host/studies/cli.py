@@ -52,7 +52,7 @@ def cmd_study(args) -> int:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
     single_thread_blas()
     root = Path(args.out)
-    from scout_codegen.model import load_robot
+    from scout_model.model import load_robot
     for n in names:
         c = cases[n]
         ctx = Ctx(runner=None, out=root / n, quiet=args.quiet)

@@ -45,7 +45,7 @@ def montecarlo(ctx, n: int = 50, dlcc_seeds: int = 8, duration: float | None = N
     groups = {"parameter error": dict(params=True), "sensor noise": dict(noise=1.0),
               "both": dict(noise=1.0, params=True)}
     specs = [sample(s, duration=duration, **kw) for kw in groups.values() for s in range(n)]
-    from scout_codegen.model import load_robot
+    from scout_model.model import load_robot
     robot = load_robot("scout3")
     plant(robot, Uncertainty(seed=0, **PARAMS), 0)   # derive the model's link parts before the pool forks
     ctx.say(f"  {len(specs)} Monte-Carlo runs at {PAYLOAD} kg on {ctx.runner.kind}")

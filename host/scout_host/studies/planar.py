@@ -103,7 +103,7 @@ def _planar(ctx, traj: str) -> CaseResult:
 
 def _pair(a, b):
     """Two single-arm runs shown as one two-arm run (same figure layout)."""
-    from scout_codegen.multiarm import MultiRun
+    from scout_model.multiarm import MultiRun
     return MultiRun(arms=[a.arms[0], b.arms[0]], loads=None, structure=a.structure, law=a.law,
                     object_mass=0.0, gain_seconds=0.0, gain_solves=0)
 

@@ -31,7 +31,7 @@ def capacity(robot, traj, arm: int, q0=None, angle_offset=None, bound: str = "dc
     """Feed-forward capacity of one arm alone (module doc). bound: 'dc' (the DC-motor line of the
     description, Robot.torque_bounds), 'abs' (u_max = stall - slope |qd|, u_min = -u_max), 'stall'
     (+-stall); payload_count: how many times the payload's torque is counted (1 = once)."""
-    from scout_codegen.multiarm import plan_arm
+    from scout_model.multiarm import plan_arm
     a = robot.arms[arm]
     off = OFFSETS[arm] if angle_offset is None else angle_offset
     ts = np.linspace(0.0, traj.duration, samples)
@@ -76,7 +76,7 @@ def by_hand_t0(robot, q, qd1: float) -> dict:
 
 def _variant(robot, **fields):
     """The robot of a changed description (its own model; derived and cached on first use)."""
-    from scout_codegen.model import Robot
+    from scout_model.model import Robot
     spec = dataclasses.replace(robot.spec, **fields)
     tag = hashlib.sha256(f"{robot.spec.digest}:{fields!r}".encode()).hexdigest()
     return Robot(dataclasses.replace(spec, digest=tag))
@@ -90,8 +90,8 @@ def _traj_variant(traj, sx=1, sy=1, sa=1):
 @case("planar-circle-alone", "Planar circle, each arm alone: why the left arm's 1.09 kg is not "
       "reproduced (readings tested)", minutes=3, robots=("planar3",))
 def planar_circle_alone(ctx) -> CaseResult:
-    from scout_codegen.model import load_robot
-    from scout_codegen.trajectory import load_trajectory
+    from scout_model.model import load_robot
+    from scout_model.trajectory import load_trajectory
 
     from .planar import TOL, alone, coop
     r = load_robot("planar3")
@@ -112,7 +112,7 @@ def planar_circle_alone(ctx) -> CaseResult:
 
     rows, res = [], {}
     # the nominal setup: by hand at t = 0, feed-forward, simulated
-    from scout_codegen.multiarm import plan_arm, simulate_arms
+    from scout_model.multiarm import plan_arm, simulate_arms
     pl = plan_arm(r, tr, np.array([0.0]), r.arms[0].base, r.arms[0].initial_q, "planar", 0.0)
     hand = by_hand_t0(r, r.arms[0].initial_q, float(pl.qd[0, 0]))
     rows += [

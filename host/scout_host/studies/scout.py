@@ -84,7 +84,7 @@ def scout_coop(ctx) -> CaseResult:
     du = max(float(np.abs(a.u - b.u).max()) for a, b in zip(old.arms, uni.arms))
     weight = P * 9.81
     sq = old.loads.squeeze
-    from scout_codegen.model import load_robot
+    from scout_model.model import load_robot
     from .timing import solve_times
     r = load_robot("scout3")
     ks = np.linspace(0, len(old.arms[0].t) - 1, 30).astype(int)

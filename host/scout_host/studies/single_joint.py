@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from scout_codegen.integrate import rk4_step
-from scout_codegen.riccati import exact_sdre_gain
+from scout_model.integrate import rk4_step
+from scout_model.riccati import exact_sdre_gain
 
 DATA = Path(__file__).with_name("single_joint.toml")
 

@@ -5,7 +5,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from scout_codegen.dlcc import Search, run_searches
+from scout_host.studies.dlcc import Search, run_searches
 
 from .tasks import RunSpec, evaluate
 

@@ -18,10 +18,10 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from scout_codegen.cooperative import RigidObject
-from scout_codegen.model import load_robot
-from scout_codegen.multiarm import simulate_arms
-from scout_codegen.trajectory import load_trajectory
+from scout_model.cooperative import RigidObject
+from scout_model.model import load_robot
+from scout_model.multiarm import simulate_arms
+from scout_model.trajectory import load_trajectory
 
 from .uncertainty import Uncertainty, plant, sensor_noise
 

@@ -6,8 +6,8 @@ import time
 
 import numpy as np
 
-from scout_codegen.laws import ExactSDRE
-from scout_codegen.multiarm import UniformSDRE
+from scout_model.laws import ExactSDRE
+from scout_model.multiarm import UniformSDRE
 
 
 def solve_times(robots, states: list, repeat: int = 1) -> dict:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scout_codegen.model import perturbed_robot
+from scout_model.model import perturbed_robot
 
 
 @dataclass(frozen=True)

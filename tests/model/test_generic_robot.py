@@ -71,7 +71,7 @@ ROBOTS = {
 
 @pytest.fixture(scope="module", params=["generic3q", pytest.param("generic3", marks=pytest.mark.bench)])
 def generic(request, tmp_path_factory):
-    from scout_codegen.model import load_robot
+    from scout_model.model import load_robot
     p = tmp_path_factory.mktemp("robots") / f"{request.param}.toml"
     p.write_text(description(request.param, ROBOTS[request.param]))
     return load_robot(p)

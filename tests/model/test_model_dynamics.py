@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 import refmodel as ref
-from scout_codegen.integrate import rk4_step
+from scout_model.integrate import rk4_step
 
 
 def frictionless(robot):
     """The same model with every friction coefficient zero (friction is not part of the
     symbolic model, so the compiled functions are shared)."""
-    from scout_codegen.model import Robot
-    from scout_codegen.robot import Friction
+    from scout_model.model import Robot
+    from scout_model.robot import Friction
     joints = tuple(replace(j, friction=Friction(0.0, 0.0, 0.0, j.friction.stribeck_velocity))
                    for j in robot.spec.joints)
     r = Robot(replace(robot.spec, joints=joints), robot.payload)

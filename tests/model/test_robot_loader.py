@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from scout_codegen.robot import RobotDescriptionError, load_spec
+from scout_model.robot import RobotDescriptionError, load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 

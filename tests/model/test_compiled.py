@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from scout_codegen.compiled import compiled_dynamics
-from scout_codegen.model import load_robot
+from scout_model.compiled import compiled_dynamics
+from scout_model.model import load_robot
 
 
 @pytest.mark.parametrize("name", ["scout3", "planar3"])

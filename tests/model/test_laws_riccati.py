@@ -7,10 +7,10 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 import refmodel as ref
-from scout_codegen.laws import make_law, psa_law
-from scout_codegen.psa import PSA
-from scout_codegen.riccati import exact_sdre_gain, riccati
-from scout_codegen.sdc import sdc
+from scout_model.laws import make_law, psa_law
+from scout_model.psa import PSA
+from scout_model.riccati import exact_sdre_gain, riccati
+from scout_model.sdc import sdc
 
 
 def weights(robot):
@@ -241,7 +241,7 @@ def test_uniform_sdc_equals_independent(scout3):
     """Two arms as one system (eqs 26-31, x = [q_1; q_2; qd_1; qd_2]): A, B are the
     independent blocks interleaved, and its SDRE gain is the independent gains (the Riccati
     equation decouples), so the two structures give the same control."""
-    from scout_codegen.sdc import sdc_uniform, stack_uniform_state
+    from scout_model.sdc import sdc_uniform, stack_uniform_state
     X = scout_states(2, seed=31)
     x1, x2 = X[0], X[1] * np.array([-1, 1, 1, 1, 1, 1])        # right arm mirrored in q1
     A, B, ua = sdc_uniform([scout3, scout3], [x1, x2])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import refmodel as ref
-from scout_codegen.ik import joint_samples, scout_ik
-from scout_codegen.trajectory import load_trajectory
+from scout_model.ik import joint_samples, scout_ik
+from scout_model.trajectory import load_trajectory
 
 Q_L0 = np.array([-0.6747, -2.4951, 2.3529])     # scout.md, left arm (base y = +0.08)
 Q_R0 = np.array([0.6747, -2.4951, 2.3529])      # right arm (base y = -0.08)

@@ -4,8 +4,8 @@ matrix, k and J."""
 import numpy as np
 
 import refmodel as ref
-from scout_codegen.riccati import exact_sdre_gain
-from scout_codegen.sdc import sdc
+from scout_model.riccati import exact_sdre_gain
+from scout_model.sdc import sdc
 
 
 def test_flexible_description(scout3_flex, scout3):
