@@ -48,11 +48,11 @@ bench: setup $(BENCH_TARGETS)
 	$(PY) -m scout_codegen.bench
 	$(PY) -m scout_codegen.cli accuracy --robot scout3 --traj line_traj --out $(BUILD)/bench
 	$(MAKE) hil-bridge
-	$(PY) -m scout_hil.law_bench --out $(BUILD)/bench
-	$(PY) -m scout_hil.bench
+	$(PY) -m scout_bench.law_bench --out $(BUILD)/bench
+	$(PY) -m scout_bench.hil
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 
-# Robustness figures (issue 8): fuzzing, the signature cost, then garbage on the wire, the
+# Robustness figures: fuzzing, the signature cost, then garbage on the wire, the
 # fault-injecting link, random resets, the long run and the bad-input catalogue on the simulated
 # robot; one table in build/robustness/results.md and .json. ROBUST_ARGS e.g. --long-seconds 3600.
 ROBUST_FUZZ_SECONDS ?= 120
@@ -60,7 +60,7 @@ ROBUST_ARGS ?=
 robustness: setup firmware hil-bridge
 	$(MAKE) fuzz FUZZ_SECONDS=$(ROBUST_FUZZ_SECONDS)
 	$(PY) -m pytest -q -p no:cacheprovider tests/robustness/test_signing_simavr.py
-	$(PY) -m scout_host.robustness --out $(BUILD)/robustness $(ROBUST_ARGS)
+	$(PY) -m scout_bench.robustness --out $(BUILD)/robustness $(ROBUST_ARGS)
 
 clean:
 	rm -rf $(BUILD)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = {"scout_model": "codegen/scout_model", "scout_codegen": "codegen/scout_codegen",
-            "scout_hil": "hil_sim/scout_hil", "scout_host": "host/scout_host"}
+            "scout_hil": "hil_sim/scout_hil", "scout_host": "host/scout_host",
+            "scout_bench": "hil_sim/scout_bench"}
 
 
 def modules() -> dict[str, Path]:
@@ -83,3 +84,26 @@ def test_no_import_cycles():
     assert len(mods) > 50
     graph = {m: imports_of(m, p, mods) for m, p in mods.items()}
     assert cycles(graph) == []
+
+
+# The data's path, as packages: each imports only those before it. The model knows no emitter,
+# simulator or host; the simulator knows no host; only the measurements (scout_bench) see all.
+LAYERS = ["scout_model", "scout_codegen", "scout_hil", "scout_host", "scout_bench"]
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    rank = {p: i for i, p in enumerate(LAYERS)}
+    top = lambda m: m.split(".")[0]
+    return sorted(f"{m} -> {d}" for m, deps in graph.items() for d in deps
+                  if rank[top(d)] > rank[top(m)])
+
+
+def test_the_layer_checker_finds_an_upward_import():
+    assert upward_imports({"scout_hil.sim": {"scout_host.link"}, "scout_host.cli": {"scout_hil"}}) \
+        == ["scout_hil.sim -> scout_host.link"]
+
+
+def test_packages_depend_one_way():
+    mods = modules()
+    assert set(PACKAGES) == set(LAYERS)
+    assert upward_imports({m: imports_of(m, p, mods) for m, p in mods.items()}) == []

@@ -4,8 +4,8 @@ overruns (the firmware's own counter and flag, telemetry on) and the arms on tar
 The cycle budget itself is a bench figure (`make bench`: build/bench/law_cycles.md)."""
 import pytest
 
-from scout_hil import experiment as ex
-from scout_hil.update_rate import run
+from scout_bench import experiment as ex
+from scout_bench.update_rate import run
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import numpy as np
 from scout_codegen.emit_contract import contract_header
 from scout_model.model import load_robot
 from scout_hil.bridge import Bridge
-from scout_hil.law_bench import CORE, F_CPU, _symbol
+from scout_bench.law_bench import CORE, F_CPU, _symbol
 
 # (wait after the block's start, pause) in us: a block is 24 conversions of 104 us = 2.5 ms. The
 # fixed cases end a block inside a pause and then pause again at once for less than one

@@ -1,10 +1,10 @@
 """Long simulator checks (`pytest -m bench`, part of `make bench`). The full figures are
-`python -m scout_hil.bench` (build/bench/hil.md, hil.json); these assert the claims behind them."""
+`python -m scout_bench.hil` (build/bench/hil.md, hil.json); these assert the claims behind them."""
 
 import pytest
 
-from scout_hil import bench
-from scout_hil import experiment as ex
+from scout_bench import hil as bench
+from scout_bench import experiment as ex
 
 pytestmark = pytest.mark.bench
 

@@ -1,12 +1,12 @@
 """The real firmware (firmware/, built by `make firmware`) on the simulated robot: the study's
 line_traj run through the pty and in stream mode, overload, link loss, watchdog resets,
 byte-for-byte repeatability. The long studies (capacities, sensitivities, laws) are in
-`python -m scout_hil.bench` (pytest -m bench: test_hil_bench.py)."""
+`python -m scout_bench.hil` (pytest -m bench: test_hil_bench.py)."""
 
 import numpy as np
 import pytest
 
-from scout_hil.experiment import DURATION, STUDY_PEAK, line_traj, run_line
+from scout_bench.experiment import DURATION, STUDY_PEAK, line_traj, run_line
 from scout_host.link import dialect
 
 M = dialect.load()
@@ -122,7 +122,7 @@ def test_link_loss_holds_within_timeout(runs):
     # on their stiffness, ~5 Hz) and settle where the frozen pulses hold them within ~0.6 s
     q = rec["q"][after]
     late = rec["t"][after] > t_hold + 0.6
-    from scout_hil.experiment import _ee_many, robot_of
+    from scout_bench.experiment import _ee_many, robot_of
     E = _ee_many(robot_of(), 0, q[late][:, :3])
     creep = np.max(np.linalg.norm(E - E[0], axis=1))
     assert creep < 0.002

@@ -1,4 +1,4 @@
-"""The bridge's cycle profile (--profile, scout_hil.profile) and what it shows of the firmware.
+"""The bridge's cycle profile (--profile, scout_bench.profile) and what it shows of the firmware.
 
 References independent of the profile's own bookkeeping: the awake cycles the bridge counts
 from simavr's sleep callback (--stats), the 1 kHz tick of Timer0 (one interrupt per simulated
@@ -6,7 +6,7 @@ millisecond), the ADC's 6 channels x 4 rounds per control update, and the main l
 that only the tick and received bytes are worth a pass (firmware/src/main.c)."""
 import pytest
 
-from scout_hil import profile as prof
+from scout_bench import profile as prof
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@ own default is 1): a speed setting that must change no timing at all. Reference:
 with one instruction per call, every reply (servo edges to the cycle, UART bytes, resets, marker
 edges) compared byte for byte, through a watchdog reset in mid-motion (simavr puts the limit
 back to 1 at every reset; the bridge sets it again)."""
-from scout_hil import experiment as ex
+from scout_bench import experiment as ex
 
 
 def _replies(elf, bridge_exe, limit):

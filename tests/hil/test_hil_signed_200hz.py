@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scout_hil import experiment as ex
+from scout_bench import experiment as ex
 
 
 REPO = Path(__file__).resolve().parents[2]

@@ -10,7 +10,7 @@ import numpy as np
 
 from scout_codegen.accuracy import test_states as accuracy_states
 from scout_model.model import load_robot
-from scout_hil.law_bench import measure, to_units
+from scout_bench.law_bench import measure, to_units
 
 
 def test_fixed_point_law_on_the_mcu(tmp_path, bridge_exe):

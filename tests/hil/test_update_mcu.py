@@ -12,7 +12,7 @@ import pytest
 from scout_model.model import load_robot
 from scout_hil.bridge import Bridge
 from scout_hil.line_traj import line_waypoints
-from scout_hil.law_bench import (CORE, CORE_SOURCES, F_CPU, UPDATE_HARNESS, _symbol,
+from scout_bench.law_bench import (CORE, CORE_SOURCES, F_CPU, UPDATE_HARNESS, _symbol,
                                  run_update_bench, update_data, update_sums)
 
 LAW = "psa1g40q"

@@ -54,7 +54,7 @@ def sim_ready(firmware_build):
 def sim_pty(sim_ready):
     """The simulated robot on a pty, paced to real time (for the wall-clock host)."""
     import scout_hil
-    from scout_hil.experiment import robot_of, start_pose
+    from scout_bench.experiment import robot_of, start_pose
     run = scout_hil.start(uart="pty", pace=1.0, q0=start_pose(robot_of()))
     yield run
     run.stop()

@@ -1,9 +1,9 @@
-"""The bad-input catalogue (scout_host.robustness.bad_inputs): every case gives exactly its
+"""The bad-input catalogue (scout_bench.robustness.bad_inputs): every case gives exactly its
 catalogued error and exit status, writes nothing and, offline, starts no simulator (nothing
 sent); the parameter cases on the simulated firmware leave its parameter table as it was."""
 import pytest
 
-from scout_host.robustness.bad_inputs import CASES, check_case, param_table
+from scout_bench.robustness.bad_inputs import CASES, check_case, param_table
 
 OFFLINE = [c for c in CASES if not c.needs_robot]
 ROBOT = [c for c in CASES if c.needs_robot]

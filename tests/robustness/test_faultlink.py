@@ -4,7 +4,7 @@ and an upload through it on simulated time: complete with the right CRC, or a cl
 import numpy as np
 import pytest
 
-from scout_hil.faultlink import KINDS, FaultInjector, FaultSpec, FaultyPort
+from scout_bench.faultlink import KINDS, FaultInjector, FaultSpec, FaultyPort
 
 DATA = bytes(np.random.default_rng(9).integers(0, 256, 20000, dtype=np.uint8))
 
@@ -93,10 +93,10 @@ def test_upload_through_faults_on_simulated_time_is_exact_or_refused(sim_ready):
     the upload completes (the CRC check inside upload() proves every waypoint) or says why; the
     run then follows exactly the waypoints sent."""
     import scout_hil
-    from scout_hil.experiment import line_waypoints, robot_of, start_pose
+    from scout_bench.experiment import line_waypoints, robot_of, start_pose
     from scout_host.link import (Link, LinkError, Recorder, UploadRejected, Waypoints, upload,
                                  wire_crc)
-    from scout_host.robustness.soak import q_des_reference
+    from scout_bench.robustness.soak import q_des_reference
     items = line_waypoints()
     results = []
     for seed in (1, 2):

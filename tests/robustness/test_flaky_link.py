@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from scout_hil.faultlink import FaultProxy, FaultSpec
-from scout_host.robustness.flaky_link import run_check, trial_rate
+from scout_bench.faultlink import FaultProxy, FaultSpec
+from scout_bench.robustness.flaky_link import run_check, trial_rate
 
 
 def test_uploads_clean_and_at_ten_percent(sim_pty):

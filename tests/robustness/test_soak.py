@@ -3,10 +3,10 @@
 robustness` the full ones (10^6 random bytes, 10 resets, a long run)."""
 import pytest
 
-from scout_host.robustness.garbage import run_garbage
-from scout_host.robustness.longrun import run_long, verdict
-from scout_host.robustness.resets import run_resets
-from scout_host.robustness.soak import q_des_reference
+from scout_bench.robustness.garbage import run_garbage
+from scout_bench.robustness.longrun import run_long, verdict
+from scout_bench.robustness.resets import run_resets
+from scout_bench.robustness.soak import q_des_reference
 
 import numpy as np
 

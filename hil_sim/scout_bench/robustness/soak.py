@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..link import LinkError, UploadRejected, Waypoints, upload, wire_crc
+from scout_host.link import LinkError, UploadRejected, Waypoints, upload, wire_crc
 
 COUNTERS = ("rx_bad", "rx_overflow", "rx_ignored", "tx_dropped", "link_losses", "overruns")
 TICK = 0.0                   # poll timeout: one tick of the stream port
@@ -32,7 +32,7 @@ DONE_MARGIN_S = 3.0          # a cycle not DONE this long after its last waypoin
 
 def line_cycle_items():
     """line_traj (20 waypoints, 3 s, both arms) and the same way back."""
-    from scout_hil.experiment import line_waypoints
+    from scout_bench.experiment import line_waypoints
     there = line_waypoints()
     times = [t for t, _, _ in there]
     back = [(t, q, ff) for t, (_, q, ff) in zip(times, reversed(there))]

@@ -14,7 +14,7 @@ low with its time.
 """
 from __future__ import annotations
 
-from ..link import Link, Recorder
+from scout_host.link import Link, Recorder
 from .isr_stack import isr_stack_depth
 
 TEL_GAP_BOUND_S = 0.25        # telemetry every 50 ms; 5 periods without one is a failure
@@ -24,7 +24,7 @@ HB_GAP_BOUND_S = 1.2          # the firmware's HEARTBEAT is due every second
 def run_long(sim_seconds: float = 3600.0, *, seed: int = 7, elf=None) -> dict:
     import scout_hil
     from scout_hil.api import DEFAULT_ELF
-    from scout_hil.experiment import robot_of, start_pose
+    from scout_bench.experiment import robot_of, start_pose
     from .soak import Soak
     run = scout_hil.start(elf, uart="stream", q0=start_pose(robot_of()), seed=seed)
     try:

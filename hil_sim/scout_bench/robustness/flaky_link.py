@@ -28,7 +28,7 @@ TELEM_HZ = 20
 def encoded_there_and_back():
     """line_traj's 20 waypoints and the same way back (40 waypoints, 6 s, ending where it starts,
     so that every rate's check run starts at the arms' pose) as the host's Encoded."""
-    from ..plan.planner import Encoded
+    from scout_host.plan.planner import Encoded
     from .soak import line_cycle_items
     there, back = line_cycle_items()
     end = there[-1][0]
@@ -38,8 +38,8 @@ def encoded_there_and_back():
 
 
 def trial_rate(sim_port: str, rate: float, trials: int, seed: int, run_s: float = 6.6) -> dict:
-    from scout_hil.faultlink import FaultProxy, FaultSpec
-    from ..link import Link, LinkError, UploadRejected, upload
+    from scout_bench.faultlink import FaultProxy, FaultSpec
+    from scout_host.link import Link, LinkError, UploadRejected, upload
     items, enc = encoded_there_and_back()
     up, down = FaultSpec.uniform(rate, seed=seed), FaultSpec.uniform(rate, seed=seed + 1)
     row = {"rate": rate, "trials": trials, "ok": 0, "failed": [], "upload_s": [],
@@ -75,7 +75,7 @@ def trial_rate(sim_port: str, rate: float, trials: int, seed: int, run_s: float 
 
 def run_check(link, items, traj_id: int, seconds: float) -> dict:
     """START the trajectory the firmware holds, compare its q_des with the waypoints sent."""
-    from ..link import LinkError
+    from scout_host.link import LinkError
     m = link.mavlink
     out = {"started": False, "telemetry": 0, "q_des_err_max": None}
     lost0, bad0 = link.stats.lost_frames, link.stats.invalid_frames
@@ -111,7 +111,7 @@ def run_check(link, items, traj_id: int, seconds: float) -> dict:
 
 def run_flaky(rates=RATES, trials: int = 10, seed: int = 5, elf=None) -> dict:
     import scout_hil
-    from scout_hil.experiment import robot_of, start_pose
+    from scout_bench.experiment import robot_of, start_pose
     t0 = time.perf_counter()
     run = scout_hil.start(elf, uart="pty", pace=1.0, q0=start_pose(robot_of()), seed=seed)
     try:

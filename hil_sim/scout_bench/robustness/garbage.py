@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..link import Link, Recorder
+from scout_host.link import Link, Recorder
 from .soak import Soak
 
 WIRE_BYTES_PER_S = 115200 / 11      # simavr's UART: 11 bit times per 8N1 byte
@@ -87,7 +87,7 @@ def run_garbage(total_bytes: int = 1_000_000, *, share: float = 0.5, flip: float
     """Trajectories there and back while `total_bytes` random bytes arrive at `share` of the
     wire's capacity. Returns the Soak report plus what was injected."""
     import scout_hil
-    from scout_hil.experiment import robot_of, start_pose
+    from scout_bench.experiment import robot_of, start_pose
     from .soak import line_cycle_items
     run = scout_hil.start(elf, uart="stream", q0=start_pose(robot_of()), seed=seed)
     try:

@@ -13,7 +13,7 @@ Per law, one run:
      (update_rate.py): marker PA0 per update, the firmware's overrun counter, tracking error.
 Writes build/bench/law_cycles.md and .json.
 
-Run: python -m scout_hil.law_bench [--laws psa1,psa1g40q,...] [--period-ms 5]
+Run: python -m scout_bench.law_bench [--laws psa1,psa1g40q,...] [--period-ms 5]
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ from scout_codegen.emit_units import QD_UNITS, Q_UNITS, U_UNITS
 from scout_model.files import write_atomic
 from scout_model.sdc import u_add
 
-from .bridge import Bridge
+from scout_hil.bridge import Bridge
 
 REPO = Path(__file__).resolve().parents[2]
 HARNESS = REPO / "firmware" / "bench" / "law_bench.c"
@@ -231,7 +231,7 @@ def stage_costs(robot, law_name: str, workdir: Path, period_ms: int = 5) -> dict
     """Cycles of each stage of one control update (firmware/bench/update_bench.c: the real
     src/core logic and the law on simavr, interrupts off) over line_traj at period_ms, and the
     whole update again with feed-forward on every waypoint (ff_items)."""
-    from .line_traj import line_waypoints
+    from scout_hil.line_traj import line_waypoints
     items = line_waypoints()
     sums = update_sums(robot, period_ms, items)
     spans = run_update_bench(robot, law_name, workdir / f"stages-{law_name}",
@@ -273,7 +273,7 @@ def expansion_text(lp) -> str:
 
 def closed_loop(name: str, period_ms: int) -> dict:
     """Firmware built with LAW=name (bench.build_firmware), run at period_ms (update_rate)."""
-    from .bench import build_firmware
+    from .hil import build_firmware
     from .update_rate import run
     elf, info = build_firmware(name)
     if not info["built"]:
@@ -315,7 +315,7 @@ def main(argv=None) -> int:
                   flush=True)
     hz = 1000 // args.period_ms
     md = [f"# Control update cost on the simulated ATmega2560 ({args.robot}, {args.traj})", "",
-          "Produced by `python -m scout_hil.law_bench` (`make bench`), one run; load average "
+          "Produced by `python -m scout_bench.law_bench` (`make bench`), one run; load average "
           f"{load0} at its start (cycle counts are simulated, independent of the load).", "",
           "**Whole update** (columns 2-4): cycles between the rising and falling edge of marker PA0 "
           "around the firmware's app_control_update, measured on simavr at 16 MHz in the closed "

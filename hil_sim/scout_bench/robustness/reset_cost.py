@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flash import flash_simulated_board
-from ..link import Link, dialect, reset_cause_text
+from scout_host.flash import flash_simulated_board
+from scout_host.link import Link, dialect, reset_cause_text
 
 KINDS = ("power-on", "pin", "watchdog", "brown-out", "port-open")
 LOADS = (("one arm, 0 kg", ("left",), 0.0, False), ("one arm, 0.09 kg", ("left",), 0.09, False),

@@ -1,4 +1,4 @@
-"""`python -m scout_host.robustness` (what `make robustness` runs): every robustness check on the
+"""`python -m scout_bench.robustness` (what `make robustness` runs): every robustness check on the
 real firmware in the simulator, one table in build/robustness/results.md and .json.
 
   --quick                 seconds-long versions (what CI's tests run)
@@ -31,7 +31,7 @@ SECTIONS = ("garbage", "faults", "resets", "reset_cost", "long", "bad_inputs")
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m scout_host.robustness", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m scout_bench.robustness", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--garbage-bytes", type=int, default=1_000_000)

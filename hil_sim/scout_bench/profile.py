@@ -1,4 +1,4 @@
-"""Where the firmware's awake cycles go: `python -m scout_hil.profile`.
+"""Where the firmware's awake cycles go: `python -m scout_bench.profile`.
 
 simavr executes every cycle the firmware is awake and skips the ones it sleeps, so the awake
 cycles bound the simulator's speed (bench.py). The bridge's `--profile FILE` counts, per flash
@@ -7,7 +7,7 @@ module maps the addresses to the ELF's functions (avr-nm) and interrupt vectors 
 header for the part), and reports per function: cycles, share of the awake time, and calls
 (executions of its first instruction; for an ISR, how often the interrupt was taken).
 
-Run: python -m scout_hil.profile [--elf build/firmware/scout.elf] [--period-ms 5]
+Run: python -m scout_bench.profile [--elf build/firmware/scout.elf] [--period-ms 5]
      [--case both] [--out build/bench]     -> build/bench/profile.md and profile.json
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from scout_model.files import write_atomic
 
-from .bridge import parse_stats
+from scout_hil.bridge import parse_stats
 
 REPO = Path(__file__).resolve().parents[2]
 VECTOR_HEADER = Path("/usr/lib/avr/include/avr/iom2560.h")
@@ -110,7 +110,7 @@ def run(elf, period_ms: int | None, case: str = "both", payload: float = 0.3,
 def markdown(res: dict, top: int = 30) -> str:
     lines = [f"# Where the firmware's awake cycles go ({res['case']}, {res['payload']} kg, "
              f"CTRL_PERIOD_MS {res['period_ms']})", "",
-             f"`python -m scout_hil.profile`; firmware `{res['elf']}`; the bridge's --profile over "
+             f"`python -m scout_bench.profile`; firmware `{res['elf']}`; the bridge's --profile over "
              f"the whole run ({res['simulated_s']} s simulated: boot, upload, line_traj, settle). "
              f"Awake {res['awake_pct']} % of the simulated cycles = "
              f"{res['awake_cycles_per_sim_s'] / 1e6:.2f} M cycles per simulated second. "
@@ -126,7 +126,7 @@ def markdown(res: dict, top: int = 30) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m scout_hil.profile", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m scout_bench.profile", description=__doc__.split("\n")[0])
     ap.add_argument("--elf", default=str(REPO / "build" / "firmware" / "scout.elf"))
     ap.add_argument("--period-ms", type=int, default=5,
                     help="CTRL_PERIOD_MS set over the link before the run (0: run_line's default)")

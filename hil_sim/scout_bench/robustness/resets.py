@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..link import Link, Recorder
+from scout_host.link import Link, Recorder
 from .soak import Soak, line_cycle_items
 
 KINDS = ("pin", "watchdog")
@@ -80,7 +80,7 @@ def run_resets(n_resets: int = 10, *, seed: int = 3, elf=None) -> dict:
     """Cycles there and back; a reset at a random instant of the run in every other cycle, until
     `n_resets` happened. Returns per-reset measurements and the soak report."""
     import scout_hil
-    from scout_hil.experiment import robot_of, start_pose
+    from scout_bench.experiment import robot_of, start_pose
     rng = np.random.default_rng(seed)
     run = scout_hil.start(elf, uart="stream", q0=start_pose(robot_of()), seed=seed)
     pulses = PulseLog()

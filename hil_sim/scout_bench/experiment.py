@@ -33,8 +33,8 @@ from scout_codegen.contract import contract
 from scout_host.link import Link, Recorder, SerialPort, Waypoints, dialect, upload
 from scout_host.link import params as link_params
 
-from .api import DEFAULT_ELF, start
-from .line_traj import N_POINTS, line_traj, line_waypoints, robot_of, start_pose
+from scout_hil.api import DEFAULT_ELF, start
+from scout_hil.line_traj import N_POINTS, line_traj, line_waypoints, robot_of, start_pose
 
 DURATION = 3.0
 FAIL_PEAK = 0.040
@@ -300,7 +300,7 @@ _FK_CACHE = {}
 
 
 def _ee_many(robot, ai, Q) -> np.ndarray:
-    from .kin import Kinematics
+    from scout_hil.kin import Kinematics
     key = (robot.name, ai)
     if key not in _FK_CACHE:
         _FK_CACHE[key] = Kinematics(robot, [robot.arms[ai].base])

@@ -183,7 +183,7 @@ CASES = [
 def run_case(case: Case, folder: Path, port: str | None = None):
     """Run one case in `folder` (its files written first). Returns (code, stderr, files after,
     simulators started)."""
-    from .. import cli, simulator
+    from scout_host import cli, simulator
     for name, text in case.files.items():
         p = folder / name
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -233,7 +233,7 @@ def check_case(case: Case, folder: Path, port: str | None = None) -> list[str]:
 
 def param_table(port: str) -> dict:
     """Every firmware parameter, read over `port` (to show a refusal changed nothing)."""
-    from ..link import Link, params
+    from scout_host.link import Link, params
     link = Link(port)
     try:
         link.connect(10.0)
