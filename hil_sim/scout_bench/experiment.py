@@ -34,6 +34,7 @@ from scout_host.link import Link, Recorder, SerialPort, Waypoints, dialect, uplo
 from scout_host.link import params as link_params
 
 from scout_hil.api import DEFAULT_ELF, start
+from scout_model.payload import Payload
 from scout_hil.line_traj import N_POINTS, line_traj, line_waypoints, robot_of, start_pose
 
 DURATION = 3.0
@@ -125,10 +126,10 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
     wall0 = time.perf_counter()
     if uart == "pty" and pace is None:
         pace = 1.0 if clock == "wall" else 0.0
-    run = start(elf, robot=robot, arms=arms, payload=payload, grasp="spring" if case == "both" else None,
-                servo_set=servo_set, uart=uart, seed=seed, q0=q0, record=True,
-                stiffness_scale=stiffness_scale, damping_scale=damping_scale, flexible=flexible,
-                pace=pace, **sim_kw)
+    load = Payload.held_object(payload) if case == "both" else Payload.point_masses(payload)
+    run = start(elf, robot=robot, arms=arms, payload=load, servo_set=servo_set, uart=uart,
+                seed=seed, q0=q0, record=True, stiffness_scale=stiffness_scale,
+                damping_scale=damping_scale, flexible=flexible, pace=pace, **sim_kw)
     res = Result(case, payload)
     sim = run.sim
     grasp = sim.grasp

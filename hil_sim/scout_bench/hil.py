@@ -231,9 +231,11 @@ def speed(elf) -> dict:
         res["profile_product"] = {k: v for k, v in p.items() if k != "functions"}
         res["profile_product"]["top"] = p["functions"][:12]
     # the simulator's own ceiling: the same plant and lockstep with a firmware that sleeps
+    from scout_model.payload import Payload
     from scout_hil.sim import HilSim
     c0, p0, w0 = children_cpu(), time.process_time(), time.perf_counter()
-    with HilSim(fw, ex.robot_of(), q0=ex.start_pose(), payload=0.3, grasp=True, record=False) as sim:
+    with HilSim(fw, ex.robot_of(), q0=ex.start_pose(), payload=Payload.held_object(0.3),
+                record=False) as sim:
         sim.run(3.0)
     w = time.perf_counter() - w0
     res["two_arm_3s_test_firmware"] = {"simulated_s": 3.0, "wall_s": round(w, 3),

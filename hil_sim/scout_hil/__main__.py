@@ -23,6 +23,8 @@ import signal
 import sys
 import time
 
+from .servo import SERVO_SETS
+
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")    # BLAS threads spin on a 2-core machine
 
 
@@ -45,7 +47,7 @@ def main(argv=None) -> int:
                     help="kg: one value (each simulated arm, or the grasped object), or one per arm")
     ap.add_argument("--grasp", choices=("spring", "none"), default="none",
                     help="spring: the simulated arms hold one object of mass --payload")
-    ap.add_argument("--servo-set", "--numbers", dest="servo_set", choices=("study", "datasheet"),
+    ap.add_argument("--servo-set", "--numbers", dest="servo_set", choices=SERVO_SETS,
                     default="study", help="servo stall torque / no-load speed set (default: the study's)")
     ap.add_argument("--flexible", action="store_true", help="flexible-joint plant (scout3_flex)")
     ap.add_argument("--pace", type=float, default=1.0, help="times real time; 0 = flat out (default 1)")
@@ -67,6 +69,7 @@ def main(argv=None) -> int:
 
     from .api import start
     from .bridge import BridgeError
+    from scout_model.payload import Payload
     from scout_model import load_robot
 
     stop = False
@@ -77,11 +80,14 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    payload = a.payload[0] if len(a.payload) == 1 else tuple(a.payload)
+    if a.grasp == "spring" and len(a.payload) != 1:
+        ap.error("--grasp spring: one --payload, the held object's mass")
     arms = "both" if a.arms == "both" else (a.arms,)
     try:
         robot = load_robot("scout3_flex" if a.flexible and a.robot == "scout3" else a.robot)
-        run = start(a.elf, robot=robot, arms=arms, payload=payload, grasp=a.grasp,
+        payload = (Payload.held_object(a.payload[0]) if a.grasp == "spring"
+                   else Payload.point_masses(*a.payload))
+        run = start(a.elf, robot=robot, arms=arms, payload=payload,
                     servo_set=a.servo_set, uart="pty", seed=a.seed, pace=a.pace,
                     flexible=a.flexible, tick_us=a.tick_us, pty_link=a.pty_link, eeprom=a.eeprom,
                     q0="line_traj" if a.start == "line_traj" else None,

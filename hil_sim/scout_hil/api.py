@@ -1,7 +1,7 @@
 """The simulator as a library: `scout_hil.start(...)` for a host program (scout-host run without
 --port) or a test. See hil_sim/PROTOCOL.md, section "Python API".
 
-    with scout_hil.start("build/firmware/scout.elf", arms="both", payload=0.3, grasp="spring") as sim:
+    with scout_hil.start("build/firmware/scout.elf", payload=Payload.held_object(0.3)) as sim:
         link = open_your_serial(sim.port)          # uart="pty": a pseudo-terminal path
         ...
 
@@ -24,15 +24,16 @@ import threading
 import time
 from pathlib import Path
 
+from scout_model.payload import NONE, Payload
+
 from .bridge import BridgeError
 from .line_traj import start_pose
+from .servo import SERVO_SETS
 from .sim import HilSim
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_ELF = REPO / "build" / "firmware" / "scout.elf"
 DEFAULT_FLASH = REPO / "build" / "hil" / "mega2560.flash"   # board="stock": the board's flash
-GRASPS = ("spring", "none")
-SERVO_SETS = ("study", "datasheet")
 
 
 class SimSerial:
@@ -305,7 +306,7 @@ def line_traj_start(robot):
     return start_pose(robot)
 
 
-def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
+def start(elf=None, *, robot="scout3", arms="both", payload: Payload = NONE,
           servo_set: str = "study", uart: str = "pty", seed: int = 0, pace: float | None = None,
           flexible: bool = False, tick_us: int = 1000, pty_link=None, eeprom=None,
           stiffness_scale: float = 1.0, damping_scale: float = 1.0, q0=None,
@@ -315,10 +316,10 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
     """Start the firmware ELF (default build/firmware/scout.elf) on the simulated robot, or
     with board="stock" a Mega 2560 as shipped, running what its flash file holds.
 
-    robot: description name or a scout_codegen Robot; arms: "both", "left", "right" or a list;
-    payload: kg, one number (each simulated arm, or the grasped object) or one per arm;
-    grasp: "spring" (the simulated arms hold one object of mass `payload` through stiff
-    spring-dampers, grasp.py) or None / "none" (each arm carries its payload as a point mass);
+    robot: a scout_model Robot (the caller's, already loaded) or a description name;
+    arms: "both", "left", "right" or a list; payload: a Payload (payload.py): point masses at
+    the simulated arms' end effectors, or one object they all hold through stiff
+    spring-dampers (grasp.py);
     servo_set: "study" or "datasheet" stall torque / no-load speed; uart: "pty" (background
     thread, `.port`) or "stream" (`.stream`, deterministic); pace: x real time (pty default 1,
     stream default 0 = flat out); seed: potentiometer noise; flexible: flexible-joint plant
@@ -342,9 +343,6 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
         raise ValueError("uart must be 'pty' or 'stream'")
     if servo_set not in SERVO_SETS:
         raise ValueError(f"servo_set must be one of {SERVO_SETS}")
-    if grasp not in (None, False, True) + GRASPS:
-        raise ValueError(f"grasp must be one of {GRASPS} or None")
-    grasp = grasp in (True, "spring")
     if isinstance(robot, str):
         robot = load_robot("scout3_flex" if flexible and robot == "scout3" else robot)
     if board == "stock":
@@ -369,11 +367,11 @@ def start(elf=None, *, robot="scout3", arms="both", payload=0.0, grasp=None,
                auto_reset=auto_reset)
     if bridge:
         bkw["bridge"] = bridge
-    sim = HilSim(elf, robot, arms=arms, payload=payload, grasp=grasp, q0=q0, tick_us=tick_us,
-                 seed=seed, numbers=servo_set, stiffness_scale=stiffness_scale,
+    sim = HilSim(elf, robot, arms=arms, payload=payload, q0=q0, tick_us=tick_us,
+                 seed=seed, servo_set=servo_set, stiffness_scale=stiffness_scale,
                  damping_scale=damping_scale, flexible=flexible, record=record, **bkw, **kw)
     return HilRun(sim, uart, client_timeout, process=process and uart == "pty",
                   boot_s=boot_s if uart == "pty" else 0.0)
 
 
-__all__ = ["start", "HilRun", "SimSerial", "BridgeError"]
+__all__ = ["start", "HilRun", "SimSerial", "BridgeError", "Payload"]

@@ -35,8 +35,8 @@ why). drive="pd" is the P+D loop clipped to the motor line that experiment.md's 
 used, tau = clip(k (e - band) - c qd) with c = PD_LOOP_DAMPING: the back-EMF acts only on the
 clip there. It has no physical basis; the bench runs it to show its figures beside the motor's.
 
-Which stall torque / no-load speed: `numbers="study"` takes the study's actuator line
-(`joint.actuator`: 0.55 / 0.96 / 0.96 N m, 5.85 / 3 / 3 rad/s); `numbers="datasheet"` takes the
+Which stall torque / no-load speed: `servo_set="study"` takes the study's actuator line
+(`joint.actuator`: 0.55 / 0.96 / 0.96 N m, 5.85 / 3 / 3 rad/s); `servo_set="datasheet"` takes the
 servo's datasheet figures at 4.8 V (`joint.servo.datasheet_*`). See experiment.md for why they differ.
 """
 
@@ -47,7 +47,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scout_model.robot import SERVO_DRIVES, Servo
 
-NUMBERS = ("study", "datasheet")
+SERVO_SETS = ("study", "datasheet")     # whose stall torque / no-load speed (see above)
 DRIVES = SERVO_DRIVES + ("pd",)
 DRIVE_CODES = {"coast": 0, "brake": 1, "pd": 2}      # plant_rhs.c's plant_t.mode
 PD_LOOP_DAMPING = 0.02      # N m s/rad: experiment.md's reference model (ASSUMED there), drive="pd"
@@ -82,22 +82,22 @@ class ServoParams(Servo):
         return Servo.angle_to_pulse(self, angle) + self.pulse_error_us
 
     @classmethod
-    def from_joint(cls, joint, numbers: str = "study", *, stiffness_scale: float = 1.0,
+    def from_joint(cls, joint, servo_set: str = "study", *, stiffness_scale: float = 1.0,
                    damping_scale: float = 1.0, drive: str | None = None,
                    **overrides) -> "ServoParams":
         """From a robot description joint (`joint.servo`, `joint.actuator`). drive: None keeps
         the description's. damping_scale scales the damping of the loop in use: the motor's
         stall / w_nl at the same stall torque (its no-load speed / scale) for "coast" and
         "brake", PD_LOOP_DAMPING for "pd"."""
-        if numbers not in NUMBERS:
-            raise ValueError(f"numbers must be one of {NUMBERS}, got {numbers!r}")
+        if servo_set not in SERVO_SETS:
+            raise ValueError(f"servo_set must be one of {SERVO_SETS}, got {servo_set!r}")
         s = joint.servo
         if s is None:
             raise ValueError(f"joint {joint.name!r} has no servo description")
         drive = s.drive if drive is None else drive
         if drive not in DRIVES:
             raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
-        if numbers == "study":
+        if servo_set == "study":
             stall, w_nl = joint.actuator.stall_torque, joint.actuator.no_load_speed
         else:
             stall, w_nl = s.datasheet_stall_torque, s.datasheet_no_load_speed

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scout_model.payload import NONE, Payload
+
 from .bridge import Bridge, TickReply
 from .grasp import GraspedObject
 from .plant import ArmPlant, Plant
@@ -71,10 +73,9 @@ class HilSim:
     """The firmware ELF on the simulated Mega, closed through the servo, pot and arm models.
 
     robot: a scout_codegen Robot (default `load_robot("scout3")`); arms: which arms of the
-    description are simulated (names, indices or "both"; default all); payload: kg at each
-    simulated arm's end effector (lumped into the model), or with `grasp` the mass of one
-    object all simulated arms hold (`grasp=True` or a GraspedObject); numbers: "study" or
-    "datasheet" servo line; q0: start pose per arm of the description; stiffness_scale /
+    description are simulated (names, indices or "both"; default all); payload: a Payload,
+    point masses at the simulated arms' end effectors (lumped into their models) or one object
+    all simulated arms hold (the grasp model); servo_set: "study" or "datasheet" servo line; q0: start pose per arm of the description; stiffness_scale /
     damping_scale: every servo's loop stiffness and damping scaled (the sensitivity study, see
     ServoParams.from_joint); drive: every servo's amplifier drive style ("coast", "brake", or
     "pd"; default the description's);
@@ -83,8 +84,8 @@ class HilSim:
     Plant options (stops, k_stop, ...); the remaining keywords go to Bridge (uart, pace, ...).
     """
 
-    def __init__(self, elf, robot=None, *, arms=None, payload=(0.0, 0.0), grasp=None, q0=None,
-                 tick_us: int = 1000, substeps: int = 1, seed: int = 0, numbers: str = "study",
+    def __init__(self, elf, robot=None, *, arms=None, payload: Payload = NONE, q0=None,
+                 tick_us: int = 1000, substeps: int = 1, seed: int = 0, servo_set: str = "study",
                  stiffness_scale: float = 1.0, damping_scale: float = 1.0, drive=None, pot_errors=None,
                  servo_overrides=None, pipeline: bool = True, model_eval: str = "compiled",
                  flexible: bool = False, record: bool = True, plant_kw=None, **bridge_kw):
@@ -97,27 +98,20 @@ class HilSim:
         n = robot.n
         self.n = n
         self.n_ch = len(desc) * n
-        A = len(self.arm_idx)
         self.q0_all = np.concatenate([_default_q0(robot, a) if q0 is None else
                                       np.asarray(q0[i], dtype=float) for i, a in enumerate(desc)])
-        if grasp:
-            m = float(payload if np.ndim(payload) == 0 else sum(payload))
-            self.grasp = grasp if isinstance(grasp, GraspedObject) else \
-                GraspedObject(m, gravity=robot.spec.gravity)
-            per_arm = [0.0] * A
-        else:
-            self.grasp = None
-            per_arm = [float(payload)] * A if np.ndim(payload) == 0 else list(payload)
-            if len(per_arm) == len(desc) and A < len(desc):
-                per_arm = [per_arm[i] for i in self.arm_idx]
-            if len(per_arm) != A:
-                raise ValueError(f"one payload per simulated arm ({A})")
+        if not isinstance(payload, Payload):
+            raise TypeError(f"payload must be a scout_hil.Payload, not {type(payload).__name__}")
+        self.payload = payload
+        self.grasp = (GraspedObject(payload.held, gravity=robot.spec.gravity) if payload.grasped
+                      else None)
+        per_arm = payload.masses(self.arm_idx, len(desc))
         plant_arms, params, pots = [], [], []
         for k, ai in enumerate(self.arm_idx):
             arm = desc[ai]
             for ji, joint in enumerate(robot.joints):
                 over = (servo_overrides or {}).get((ai, ji), {})
-                params.append(ServoParams.from_joint(joint, numbers, stiffness_scale=stiffness_scale,
+                params.append(ServoParams.from_joint(joint, servo_set, stiffness_scale=stiffness_scale,
                                                      damping_scale=damping_scale, drive=drive,
                                                      **over))
             plant_arms.append(ArmPlant(arm.name, robot.with_payload(per_arm[k]),

@@ -50,6 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scout_model.payload import Payload
+
 from .errors import UserError
 from .link.contract import CHANNELS, Q_UNIT
 
@@ -362,7 +364,7 @@ def cmd_calibrate(args) -> int:
     from scout_model import load_robot
     robot = load_robot(args.robot)
     if args.apply:
-        return apply_file(args, Path(args.apply))
+        return apply_file(args, robot, Path(args.apply))
     if not (args.load >= 0 and math.isfinite(args.load)):
         raise UserError(f"--load {args.load}: expected a mass >= 0 kg")
     if not args.hold > 0:
@@ -386,7 +388,7 @@ def measure(args, robot, poses) -> int:
     rec.event("scout-host " + " ".join(sys.argv[1:]))
     say = lambda s: print(s, flush=True)
     samples = []
-    session = Session(args, robot=args.robot, payload=(args.load, args.load), log_dir=out,
+    session = Session(args, robot=robot, payload=Payload.point_masses(args.load), log_dir=out,
                       recorder=rec, say=say)
     enter_session(session, rec, out, created)
     old = signal.getsignal(signal.SIGINT)
@@ -551,7 +553,7 @@ def write_params(link, res: dict, prm: dict) -> dict:
     return written
 
 
-def apply_file(args, path: Path) -> int:
+def apply_file(args, robot, path: Path) -> int:
     import tomllib
     from .link import params
     from .session import Session
@@ -567,7 +569,7 @@ def apply_file(args, path: Path) -> int:
     for k, v in values.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise UserError(f"{path}: params.{k}: expected a number, got {v!r}")
-    with Session(args, robot=args.robot, say=lambda s: None) as s:
+    with Session(args, robot=robot, say=lambda s: None) as s:
         known = params.get_all(s.link)
         for k in values:
             if k not in known:

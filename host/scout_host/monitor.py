@@ -60,16 +60,17 @@ def screen(m, tel, status, stats, robot_arms) -> list[str]:
 def cmd_monitor(args) -> int:
     from .link import LinkLost
     from .session import Session
-    rec = None
+    rec, robot = None, "scout3"      # the simulator loads it by name unless a log needs it here
     if args.log:
         from pathlib import Path
         from scout_model import load_robot
         from .record import Recorder
         Path(args.log).mkdir(parents=True, exist_ok=True)
-        rec = Recorder(args.log, load_robot("scout3"))
+        robot = load_robot("scout3")
+        rec = Recorder(args.log, robot)
     tty = sys.stdout.isatty()
     try:
-        with Session(args, recorder=rec, say=lambda s: print(s, flush=True)) as s:
+        with Session(args, robot=robot, recorder=rec, say=lambda s: print(s, flush=True)) as s:
             m = s.link.mavlink
             tel = status = None
             t_end = time.monotonic() + args.seconds if args.seconds > 0 else None

@@ -26,6 +26,8 @@ import sys
 
 import numpy as np
 
+from scout_model.payload import Payload
+
 from .errors import UserError
 from .link.contract import Q_UNIT
 from .run_folder import enter_session, run_dir
@@ -112,9 +114,8 @@ def sim_setup(plan) -> dict:
     """How the simulator carries the load: a lone arm holds it as a point mass; two arms hold
     one object through the grasp model, starting where the trajectory starts (the grasp's
     offsets are fixed when it closes)."""
-    if plan.load > 0 and sum(plan.active) > 1:
-        return {"payload": plan.load, "grasp": True, "q0": plan.q[0]}
-    return {"payload": tuple(plan.load if on else 0.0 for on in plan.active), "grasp": False}
+    payload = Payload.for_arms(plan.load, plan.active)
+    return {"payload": payload, "q0": plan.q[0] if payload.grasped else None}
 
 
 def cmd_run(args) -> int:
@@ -137,7 +138,7 @@ def cmd_run(args) -> int:
                "share": plan.share, "tolerance_mm": args.tolerance_mm,
                "target": "simulator" if not args.port else args.port, "run_dir": str(out)}
     outcome, message, code = "success", "", EXIT_OK
-    session = Session(args, robot=args.robot, log_dir=out, recorder=rec, say=say,
+    session = Session(args, robot=robot, log_dir=out, recorder=rec, say=say,
                       **sim_setup(plan))
     old_handler = signal.getsignal(signal.SIGINT)
     runner = None

@@ -7,6 +7,9 @@ import argparse
 import os
 from pathlib import Path
 
+from scout_hil.servo import DRIVES, SERVO_SETS
+from scout_model.payload import Payload
+
 from .errors import UserError
 from .link import DialectError, Link, LinkError, reset_cause_text
 from .simulator import Simulator, SimulatorError
@@ -31,9 +34,9 @@ def add_link_args(p: argparse.ArgumentParser) -> None:
                         "lost (default 2; it sends telemetry at 20 Hz)")
     g.add_argument("--sim-pace", type=float, default=1.0, metavar="X",
                    help="simulator speed, times real time (default 1)")
-    g.add_argument("--sim-numbers", choices=("study", "datasheet"), default="study",
+    g.add_argument("--sim-numbers", choices=SERVO_SETS, default="study",
                    help="simulated servos: the study's stall torques / speeds or the datasheet's")
-    g.add_argument("--sim-drive", choices=("coast", "brake", "pd"), default=None,
+    g.add_argument("--sim-drive", choices=DRIVES, default=None,
                    help="simulated servos' amplifier: coast or brake in the PWM off-time, or pd "
                         "(the P+D loop clipped to the motor line); default the description's")
     g.add_argument("--sign-key", metavar="FILE", default=os.environ.get(SIGN_KEY_ENV),
@@ -55,12 +58,13 @@ class Session:
     """Context manager: start the simulator if needed, open the link, identify the firmware.
     `taps` (e.g. a .tlog writer) see every frame from the first one."""
 
-    def __init__(self, args, *, robot: str = "scout3", payload=(0.0, 0.0), grasp: bool = False,
-                 q0=None, log_dir=None, recorder=None, say=print):
+    def __init__(self, args, *, robot="scout3", payload: Payload = Payload(), q0=None,
+                 log_dir=None, recorder=None, say=print):
+        """robot (the Robot the command planned with, or a description name) and payload
+        (scout_hil.Payload) are what the simulator simulates when no --port is given."""
         self.args = args
         self.robot = robot
         self.payload = payload
-        self.grasp = grasp
         self.q0 = q0
         self.log_dir = Path(log_dir) if log_dir else None
         self.recorder = recorder
@@ -87,7 +91,7 @@ class Session:
             if self.simulated:
                 log = self.log_dir / "sim.log" if self.log_dir else None
                 self.sim = Simulator(elf=a.elf, robot=self.robot, payload=self.payload,
-                                     grasp=self.grasp, q0=self.q0, numbers=a.sim_numbers,
+                                     q0=self.q0, servo_set=a.sim_numbers,
                                      pace=a.sim_pace, log_path=log,
                                      drive=getattr(a, "sim_drive", None),
                                      board=getattr(a, "sim_board", "direct"),

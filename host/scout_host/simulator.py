@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from scout_model.payload import Payload
+
 REPO = Path(__file__).resolve().parents[2]
 ELF = REPO / "build" / "firmware" / "scout.elf"
 BRIDGE = REPO / "build" / "hil" / "scout-bridge"
@@ -25,17 +27,18 @@ class SimulatorError(RuntimeError):
 
 
 class Simulator:
-    def __init__(self, *, elf=None, robot: str = "scout3", payload=(0.0, 0.0), grasp: bool = False,
-                 q0=None, numbers: str = "study", pace: float = 1.0, seed: int = 0, log_path=None,
+    def __init__(self, *, elf=None, robot="scout3", payload: Payload = Payload(), q0=None,
+                 servo_set: str = "study", pace: float = 1.0, seed: int = 0, log_path=None,
                  board: str = "direct", flash=None, **plant):
+        """robot: the host's scout_model Robot (the one it planned with) or a description name;
+        payload: what the simulated arms carry (scout_hil.Payload)."""
         self.elf = Path(elf) if elf else ELF
         self.board = board
         self.flash = Path(flash) if flash else None
         self.robot = robot
         self.payload = payload
-        self.grasp = grasp
         self.q0 = q0
-        self.numbers = numbers
+        self.servo_set = servo_set
         self.pace = float(pace)
         self.seed = int(seed)
         self.log_path = Path(log_path) if log_path else None
@@ -44,12 +47,7 @@ class Simulator:
         self.port = None
 
     def describe(self) -> str:
-        if self.grasp:
-            load = f", both arms holding {float(self.payload):g} kg (grasp model)"
-        elif any(self.payload):
-            load = ", payload " + " / ".join(f"{p:g}" for p in self.payload) + " kg"
-        else:
-            load = ""
+        load = f", {self.payload.describe()}" if self.payload != Payload() else ""
         if self.board == "stock":
             return (f"a simulated Mega as shipped (stock bootloader, auto-reset on port open) "
                     f"running its flash {self.flash}, UART0 on "
@@ -99,8 +97,8 @@ class Simulator:
             where = (dict(board="stock", flash=self.flash) if self.board == "stock"
                      else dict(elf=self.elf))
             self.run = start(robot=self.robot, arms="both", **where,
-                                       payload=self.payload, grasp="spring" if self.grasp else None,
-                                       q0=self.q0, servo_set=self.numbers, uart="pty",
+                                       payload=self.payload,
+                                       q0=self.q0, servo_set=self.servo_set, uart="pty",
                                        pace=self.pace, seed=self.seed, process=True,
                                        **self.plant)
         except ImportError as e:

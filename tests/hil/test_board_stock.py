@@ -17,6 +17,7 @@ import pytest
 import serial
 
 import scout_hil
+from scout_model import Payload
 from scout_hil.bridge import RESET_PORT_OPEN
 from scout_hil.sim import HilSim
 from scout_host.link import Link, dialect
@@ -92,7 +93,7 @@ def test_resets_behind_the_bootloader(flashed, tmp_path, kind, cause, warm):
     shutil.copy(flashed[0], flash)
     t_reset = 2.0
     with HilSim(None, board="stock", flash=flash, uart="stream", arms="left",
-                payload=0.09) as sim:
+                payload=Payload.point_masses(0.09)) as sim:
         sim.schedule_reset(int(t_reset * F_CPU), kind)
         raw = bytearray()
         sim.on_reply = lambda s, r: raw.extend(r.uart_out)

@@ -23,12 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
+from scout_model.payload import Payload
 from scout_host.flash import flash_simulated_board
 from scout_host.link import Link, dialect, reset_cause_text
 
 KINDS = ("power-on", "pin", "watchdog", "brown-out", "port-open")
-LOADS = (("one arm, 0 kg", ("left",), 0.0, False), ("one arm, 0.09 kg", ("left",), 0.09, False),
-         ("two arms, 0.3 kg", "both", 0.3, True))
+LOADS = (("one arm, 0 kg", ("left",), Payload()),
+         ("one arm, 0.09 kg", ("left",), Payload.point_masses(0.09)),
+         ("two arms, 0.3 kg", "both", Payload.held_object(0.3)))
 BOARDS = ("direct", "stock")
 T_RESET = 2.5              # s: booted (the stock bootloader's wait included) and settled
 AFTER = 3.0                # s observed after the reset
@@ -59,11 +61,11 @@ class _Watch:
         self.raw += r.uart_out
 
 
-def _sim_kw(board, flash, elf, arms, payload, grasp):
+def _sim_kw(board, flash, elf, arms, payload):
     from scout_model import load_robot
     from scout_hil.api import line_traj_start
     robot = load_robot("scout3")
-    kw = dict(robot=robot, arms=arms, payload=payload, grasp=grasp, q0=line_traj_start(robot),
+    kw = dict(robot=robot, arms=arms, payload=payload, q0=line_traj_start(robot),
               record=True)
     return dict(kw, board="stock", flash=flash) if board == "stock" else dict(kw, elf=elf)
 
@@ -108,10 +110,10 @@ def _statuses(raw: bytes) -> list:
     return [x for x in mav.parse_buffer(bytes(raw)) or [] if x.get_type() == "SCOUT_STATUS"]
 
 
-def run_injected(board, kind, arms, payload, grasp, *, elf=None, flash=None) -> dict:
+def run_injected(board, kind, arms, payload, *, elf=None, flash=None) -> dict:
     """One reset commanded through the bridge at T_RESET (stream mode)."""
     from scout_hil.sim import HilSim
-    kw = _sim_kw(board, flash, elf, arms, payload, grasp)
+    kw = _sim_kw(board, flash, elf, arms, payload)
     with HilSim(kw.pop("elf", None), uart="stream", **kw) as sim:
         watch = _Watch()
         sim.on_reply = watch
@@ -122,11 +124,11 @@ def run_injected(board, kind, arms, payload, grasp, *, elf=None, flash=None) -> 
         return _measure(sim, watch, reset_cycle, _statuses(watch.raw), _channels(sim))
 
 
-def run_port_open(board, arms, payload, grasp, *, elf=None, flash=None) -> dict:
+def run_port_open(board, arms, payload, *, elf=None, flash=None) -> dict:
     """scout-host's link opens the port at T_RESET (pty, auto-reset on, real time) and stays
     connected; the reset is the one the open caused."""
     import scout_hil
-    kw = _sim_kw(board, flash, elf, arms, payload, grasp)
+    kw = _sim_kw(board, flash, elf, arms, payload)
     watch = _Watch()
     run = scout_hil.start(kw.pop("elf", None), uart="pty", pace=1.0, auto_reset=True,
                           boot_s=T_RESET - WATCH_BEFORE, **kw)
@@ -180,15 +182,15 @@ def run_reset_cost(*, elf=None, hex_path=None, kinds=KINDS, loads=LOADS, boards=
             flash_simulated_board(hex_path, flashed)
         for board in boards:
             for kind in kinds:
-                for label, arms, payload, grasp in loads:
+                for label, arms, payload in loads:
                     flash = None
                     if board == "stock":          # each run on a fresh copy of the same board
                         flash = Path(d) / "run.flash"
                         shutil.copy(flashed, flash)
                     if kind == "port-open":
-                        r = run_port_open(board, arms, payload, grasp, elf=elf, flash=flash)
+                        r = run_port_open(board, arms, payload, elf=elf, flash=flash)
                     else:
-                        r = run_injected(board, kind, arms, payload, grasp, elf=elf, flash=flash)
+                        r = run_injected(board, kind, arms, payload, elf=elf, flash=flash)
                     cause, warm = EXPECTED[board][kind]
                     r.update(board=board, kind=kind, load=label, expected_cause=cause,
                              expected_warm=warm,
