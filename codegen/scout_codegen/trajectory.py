@@ -36,13 +36,18 @@ class Trajectory:
     pos_expr: tuple      # sympy expressions in t: task position (and angle, if any)
     path: str
     knots: tuple = ()    # points trajectories: the times of the given points (s)
+    spline: object = None  # points trajectories beyond EXACT_POINTS_MAX: NumericSpline
 
     @property
     def dim(self) -> int:
-        return len(self.pos_expr)
+        return len(self.pos_expr) if self.pos_expr else self.spline.dim
 
     def _fns(self):
         if not hasattr(self, "_cache"):
+            if not self.pos_expr:
+                object.__setattr__(self, "_cache", tuple(
+                    (lambda t, d=d: self.spline(t, d)) for d in range(3)))
+                return self._cache
             p = sp.Matrix(self.pos_expr)
             v, a = p.diff(_T), p.diff(_T, 2)
             fns = tuple(sp.lambdify(_T, list(m), "numpy") for m in (p, v, a))
@@ -188,6 +193,63 @@ def clamped_spline(ts, ys) -> sp.Expr:
     return sp.Piecewise(*pieces)
 
 
+# Up to this many points the spline is a sympy Piecewise (exact for the file's rationals); its
+# construction and derivatives grow too slow beyond (15 s for 200 points), so longer files (a
+# streamed trajectory: thousands of points) get the same spline in floats.
+EXACT_POINTS_MAX = 64
+
+
+class NumericSpline:
+    """clamped_spline in float64: slopes by the same tridiagonal system, cubic Hermite pieces,
+    constant before the first and after the last knot."""
+
+    def __init__(self, ts, ys):
+        self.t = np.asarray(ts, dtype=float)
+        self.y = np.asarray(ys, dtype=float)             # (N, dim)
+        self.dim = self.y.shape[1]
+        h = np.diff(self.t)
+        n = len(h)
+        m = np.zeros_like(self.y)
+        if n >= 2:
+            a, c = 1 / h[:-1], 1 / h[1:]
+            b = 2 * (1 / h[:-1] + 1 / h[1:])
+            d = 3 * (np.diff(self.y, axis=0)[:-1] / h[:-1, None] ** 2
+                     + np.diff(self.y, axis=0)[1:] / h[1:, None] ** 2)
+            b, d = b.copy(), d.copy()
+            for k in range(1, n - 1):
+                w = a[k] / b[k - 1]
+                b[k] -= w * c[k - 1]
+                d[k] -= w * d[k - 1]
+            x = np.zeros_like(d)
+            x[-1] = d[-1] / b[-1]
+            for k in range(n - 3, -1, -1):
+                x[k] = (d[k] - c[k] * x[k + 1]) / b[k]
+            m[1:n] = x
+        self.m = m
+
+    def __call__(self, t, deriv: int = 0):
+        shape = np.shape(t)
+        return [v.reshape(shape) for v in self._eval(np.ravel(np.asarray(t, dtype=float)), deriv)]
+
+    def _eval(self, t, deriv: int):
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
+        h = (self.t[i + 1] - self.t[i])[:, None]
+        s = ((t - self.t[i])[:, None] / h)
+        inside = ((t >= self.t[0]) & (t < self.t[-1]))[:, None]
+        y0, y1, m0, m1 = self.y[i], self.y[i + 1], self.m[i] * h, self.m[i + 1] * h
+        if deriv == 0:
+            v = ((2 * s**3 - 3 * s**2 + 1) * y0 + (s**3 - 2 * s**2 + s) * m0
+                 + (-2 * s**3 + 3 * s**2) * y1 + (s**3 - s**2) * m1)
+            out = np.where(t[:, None] < self.t[0], self.y[0], self.y[-1])
+            return np.where(inside, v, out).T
+        if deriv == 1:
+            v = ((6 * s**2 - 6 * s) * y0 + (3 * s**2 - 4 * s + 1) * m0
+                 + (-6 * s**2 + 6 * s) * y1 + (3 * s**2 - 2 * s) * m1) / h
+        else:
+            v = ((12 * s - 6) * y0 + (6 * s - 4) * m0 + (-12 * s + 6) * y1 + (6 * s - 2) * m1) / h**2
+        return np.where(inside, v, 0.0).T
+
+
 def _points_trajectory(path: str, p: Path, rows: list, meta: dict, where) -> Trajectory:
     if len(rows) < 2:
         raise TrajectoryError(f"{path}: points: need at least 2 points (t, x, y, z), got {len(rows)}")
@@ -200,10 +262,15 @@ def _points_trajectory(path: str, p: Path, rows: list, meta: dict, where) -> Tra
                                   f"coordinates, as in the first point), got {len(r)}")
     _check_times(path, rows, where)
     ts = [r[0] for r in rows]
-    pos = tuple(clamped_spline(ts, [r[1 + k] for r in rows]) for k in range(dim))
+    if len(rows) <= EXACT_POINTS_MAX:
+        pos = tuple(clamped_spline(ts, [r[1 + k] for r in rows]) for k in range(dim))
+        spline = None
+    else:
+        pos = ()
+        spline = NumericSpline([float(t) for t in ts], [[float(v) for v in r[1:]] for r in rows])
     return Trajectory(name=str(meta.get("name", p.stem)), description=str(meta.get("description", "")),
                       duration=float(ts[-1]), robot=str(meta.get("robot", "")), pos_expr=pos,
-                      path=path, knots=tuple(float(t) for t in ts))
+                      path=path, knots=tuple(float(t) for t in ts), spline=spline)
 
 
 def _points_from_toml(path: str, p: Path, data: dict) -> Trajectory:

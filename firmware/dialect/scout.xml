@@ -34,6 +34,8 @@
       <entry value="512" name="SCOUT_FLAG_WARM_RESUME"><description>After a warm reset the servos resumed at their pre-reset pulses.</description></entry>
       <entry value="1024" name="SCOUT_FLAG_SPEED_SAT"><description>A speed command was 255 (torque at or above U_LIMIT) in the last control update.</description></entry>
       <entry value="2048" name="SCOUT_FLAG_ADC_STALE"><description>No new potentiometer sample arrived for the last control update.</description></entry>
+      <entry value="4096" name="SCOUT_FLAG_STREAMING"><description>The loaded trajectory is a stream (SCOUT_STREAM_OPEN): a bounded queue the host keeps filled.</description></entry>
+      <entry value="8192" name="SCOUT_FLAG_STREAM_DRY"><description>The stream's queue ran dry: the trajectory clock stands at its last point, which is held at rest, until the next point arrives (the motion then continues from there, later by the time spent dry).</description></entry>
     </enum>
     <enum name="SCOUT_RESET_CAUSE" bitmask="true">
       <description>Why the firmware started (SCOUT_STATUS.reset_cause). Bits 1..16 are MCUSR's as the chip records them. With SCOUT_RESET_BOOTLOADER the stock bootloader ran first and cleared MCUSR, and the other bits are inferred (firmware/src/core/reset.c): WATCHDOG exactly (the bootloader's own jump after a watchdog reset), POWER_ON from RAM lost, EXTERNAL and BROWN_OUT together for "one of them" (RAM kept: the reset pin, the port's DTR auto-reset, or a brown-out).</description>
@@ -57,6 +59,23 @@
       <entry value="7" name="SCOUT_TRAJ_ERR_CANCELLED"><description>A COUNT with another traj_id replaced this upload.</description></entry>
       <entry value="8" name="SCOUT_TRAJ_ERR_NO_UPLOAD"><description>An item arrived for a traj_id that has no upload in progress and is not the last finished upload's (whose final ACK is repeated instead).</description></entry>
       <entry value="9" name="SCOUT_TRAJ_ERR_AUTH"><description>A signing key is provisioned and this COUNT or ITEM was unsigned or its signature did not match; nothing was changed (replays are dropped silently).</description></entry>
+    </enum>
+    <enum name="SCOUT_STREAM_RESULT">
+      <description>Result of a stream message (SCOUT_STREAM_ACK.result).</description>
+      <entry value="0" name="SCOUT_STREAM_ACCEPTED"><description>Taken (or a duplicate of one taken: seq says what comes next); also the firmware's own reports when points were consumed or the queue ran dry.</description></entry>
+      <entry value="1" name="SCOUT_STREAM_ERR_BUSY"><description>OPEN refused: the firmware is RUNNING, or a trajectory upload is in progress.</description></entry>
+      <entry value="2" name="SCOUT_STREAM_ERR_FF_SCALE"><description>OPEN: ff_scale negative, not finite or above 1 N m per count; ITEM: non-zero ff with ff_scale 0.</description></entry>
+      <entry value="3" name="SCOUT_STREAM_ERR_NO_STREAM"><description>ITEM for a stream_id that is not the open stream (none open, another one, or it was ended by STOP or an upload).</description></entry>
+      <entry value="4" name="SCOUT_STREAM_ERR_SEQ"><description>ITEM ahead of the next expected one (an item was lost): send again from seq.</description></entry>
+      <entry value="5" name="SCOUT_STREAM_ERR_FULL"><description>No room: the queue is full, or the point lies beyond its 65.535 s time window; send it again after the next ACK frees room.</description></entry>
+      <entry value="6" name="SCOUT_STREAM_ERR_TIME_ORDER"><description>The point's time is not after the previous point's (seq names it).</description></entry>
+      <entry value="7" name="SCOUT_STREAM_ERR_JOINT_LIMIT"><description>The point's target is outside a joint's soft limits [Q_MIN, Q_MAX] (seq and joint name it); it was not queued.</description></entry>
+      <entry value="8" name="SCOUT_STREAM_ERR_ENDED"><description>ITEM after the point flagged last: the stream takes no more.</description></entry>
+      <entry value="9" name="SCOUT_STREAM_ERR_AUTH"><description>A signing key is provisioned and this OPEN or ITEM was unsigned or wrongly signed; nothing changed.</description></entry>
+    </enum>
+    <enum name="SCOUT_STREAM_ITEM_FLAGS" bitmask="true">
+      <description>SCOUT_STREAM_ITEM.flags.</description>
+      <entry value="1" name="SCOUT_STREAM_ITEM_LAST"><description>The stream's last point: when the trajectory clock reaches it the run is DONE (instead of running dry).</description></entry>
     </enum>
     <enum name="SCOUT_CMD">
       <description>Commands (SCOUT_COMMAND.command).</description>
@@ -195,6 +214,36 @@
       <field type="uint16_t" name="rx_replay">Signed frames dropped because their timestamp was not newer than allowed (replays, link duplicates).</field>
       <field type="uint32_t" name="sig_cycles">CPU cycles of the last signature check (SHA-256 and timestamp rules).</field>
       <field type="uint64_t" name="sign_timestamp">Highest signing timestamp accepted [10 us since 2015-01-01]; a host must sign with later ones.</field>
+    </message>
+    <message id="54008" name="SCOUT_STREAM_OPEN">
+      <description>Host -> firmware: replace the loaded trajectory by an empty stream, a bounded queue of points (traj_capacity) that the host keeps filled with SCOUT_STREAM_ITEM while it runs. Answered by SCOUT_STREAM_ACK; a repeated OPEN (same stream_id and ff_scale, not started) only repeats the ACK. START names stream_id.</description>
+      <field type="uint8_t" name="target_system">System ID</field>
+      <field type="uint8_t" name="target_component">Component ID</field>
+      <field type="uint16_t" name="stream_id">Host-chosen id (in every item, ACK and in START).</field>
+      <field type="float" name="ff_scale">Feed-forward torque per count of SCOUT_STREAM_ITEM.ff [N m]; 0 = no feed-forward.</field>
+    </message>
+    <message id="54009" name="SCOUT_STREAM_ITEM">
+      <description>Host -> firmware: the stream's next point; taken only when seq is the next expected one and the queue has room (SCOUT_STREAM_ACK.free). Always answered by SCOUT_STREAM_ACK.</description>
+      <field type="uint8_t" name="target_system">System ID</field>
+      <field type="uint8_t" name="target_component">Component ID</field>
+      <field type="uint16_t" name="stream_id">Id of the open stream.</field>
+      <field type="uint16_t" name="seq">Point index, counting from 0 and wrapping at 65536.</field>
+      <field type="uint32_t" name="t_ms" units="ms">Point time from START; strictly increasing.</field>
+      <field type="int16_t[6]" name="q">Joint targets, order L1 L2 L3 R1 R2 R3 [1e-4 rad].</field>
+      <field type="int8_t[6]" name="ff">Feed-forward torques, same order [ff_scale N m per count].</field>
+      <field type="uint8_t" name="flags" enum="SCOUT_STREAM_ITEM_FLAGS" display="bitmask">SCOUT_STREAM_ITEM_LAST on the final point.</field>
+    </message>
+    <message id="54010" name="SCOUT_STREAM_ACK">
+      <description>Firmware -> host: the stream's queue: the answer to every OPEN and ITEM, and sent unasked when points are consumed (room freed) or the queue runs dry. The host may send items seq .. seq + free - 1.</description>
+      <field type="uint8_t" name="target_system">System ID</field>
+      <field type="uint8_t" name="target_component">Component ID</field>
+      <field type="uint16_t" name="stream_id">Id of the stream.</field>
+      <field type="uint8_t" name="result" enum="SCOUT_STREAM_RESULT">Result.</field>
+      <field type="uint16_t" name="seq">The next item expected (all before it are queued or done); for TIME_ORDER / JOINT_LIMIT the refused item.</field>
+      <field type="uint8_t" name="free">Queue slots free.</field>
+      <field type="uint8_t" name="depth">Points in the queue from the current segment's start on.</field>
+      <field type="uint16_t" name="underruns">Times the queue ran dry during this stream (SCOUT_FLAG_STREAM_DRY).</field>
+      <field type="uint8_t" name="joint">Offending joint 0..5 (L1..R3) for JOINT_LIMIT, else 255.</field>
     </message>
   </messages>
 </mavlink>

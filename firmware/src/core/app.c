@@ -6,6 +6,7 @@
 #include "link.h"      /* link_* senders, link_event_t */
 #include "control.h"   /* control_* */
 #include "upload.h"    /* upload_* */
+#include "stream.h"    /* stream_*, STREAM_* */
 #include "params.h"    /* params_*, P_* */
 #include "sign.h"      /* sign_setup, sign_poll, sign_state, AUTH_* */
 #include "scout_law.h" /* generated: SCOUT_LAW_NAME */
@@ -37,6 +38,7 @@ static struct {
     control_state_t ctl;
     traj_t bank[2];         /* loaded trajectory and upload staging */
     upload_t up;
+    stream_t st;            /* the loaded trajectory as a queue (STREAM_OPEN) */
     uint8_t active, loaded; /* bank of the loaded trajectory; whether one is */
     uint8_t state, reset_cause, param_status;
     uint8_t hold_by_link, warm, adc_stale, saving, sign_saving, reboot;
@@ -79,6 +81,19 @@ static uint8_t near_start(const traj_t *t)
             return 0;
     }
     return 1;
+}
+
+static uint8_t streaming(void)
+{
+    return app.loaded && (app.st.flags & STREAM_OPEN);
+}
+
+/* A stream cannot be run again (its queue is consumed): it ends with its run. */
+static void stream_end(void)
+{
+    if (streaming())
+        app.loaded = 0;
+    app.st.flags = 0;
 }
 
 static void freeze_all(void)
@@ -129,6 +144,10 @@ static uint16_t flags_now(uint32_t now)
         f |= SCOUT_FLAG_SPEED_SAT;
     if (app.adc_stale)
         f |= SCOUT_FLAG_ADC_STALE;
+    if (streaming())
+        f |= SCOUT_FLAG_STREAMING;
+    if (streaming() && (app.st.flags & STREAM_DRY))
+        f |= SCOUT_FLAG_STREAM_DRY;
     return f;
 }
 
@@ -230,7 +249,7 @@ static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
             return SCOUT_CMD_ERR_STATE;
         if (upload_active(&app.up))
             return SCOUT_CMD_ERR_BUSY;
-        if (!app.loaded)
+        if (!app.loaded || !app.bank[app.active].count || (app.st.flags & STREAM_STARTED))
             return SCOUT_CMD_ERR_NO_TRAJ;
         if (traj_id != app.bank[app.active].id)
             return SCOUT_CMD_ERR_TRAJ_ID;
@@ -242,6 +261,8 @@ static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
             attach_measured();
         app.t0 = now;
         app.ctl.seg = 0;
+        if (streaming())
+            app.st.flags |= STREAM_STARTED;
         app.hold_by_link = 0;
         app.state = SCOUT_STATE_RUNNING;
         app.next_due = now + 1u; /* a fresh tick: the first update runs at once, never late */
@@ -252,6 +273,8 @@ static uint8_t command(uint8_t cmd, uint16_t traj_id, uint32_t now)
         if (running() || app.state == SCOUT_STATE_HOLD) {
             freeze_all();
             app.state = SCOUT_STATE_IDLE;
+            if (app.st.flags & STREAM_STARTED)
+                stream_end();
         }
         return SCOUT_CMD_ACCEPTED;
     case SCOUT_CMD_HOLD:
@@ -367,12 +390,74 @@ static void on_item(const link_event_t *ev, uint32_t now)
                        ev->u.item.seq, &ev->u.item.wp, now, &out)) {
         app.active ^= 1u; /* the atomic replace: one index flip */
         app.loaded = 1;
+        app.st.flags = 0;
         if (app.state == SCOUT_STATE_HOLD || app.state == SCOUT_STATE_DONE) {
             freeze_all(); /* the old run cannot continue on a new trajectory */
             app.state = SCOUT_STATE_IDLE;
         }
     }
     send_upload(&out);
+}
+
+/* ---- streaming ---- */
+
+static void send_stream_ack(const stream_ack_t *a)
+{
+    link_send_stream_ack(app.up_sys, app.up_comp, app.bank[app.active].id, a->result, a->seq,
+                         a->free, a->depth, a->underruns, a->joint);
+}
+
+static void on_stream_open(const link_event_t *ev)
+{
+    stream_ack_t a;
+    uint8_t fresh = 0, r = SCOUT_STREAM_ERR_BUSY;
+    uint8_t bank = streaming() ? app.active : (uint8_t)(app.active ^ 1u);
+    app.up_sys = ev->sysid;
+    app.up_comp = ev->compid;
+    if (app.state != SCOUT_STATE_RUNNING && !upload_active(&app.up))
+        r = stream_open(&app.st, &app.bank[bank], ev->u.count.id, ev->u.count.ff_scale, &fresh);
+    if (fresh) { /* the loaded trajectory is replaced, as by an upload */
+        app.active = bank;
+        app.loaded = 1;
+        if (app.state == SCOUT_STATE_HOLD || app.state == SCOUT_STATE_DONE) {
+            freeze_all();
+            app.state = SCOUT_STATE_IDLE;
+        }
+    }
+    stream_report(&app.st, &app.bank[app.active], app.ctl.seg, &a);
+    a.result = r;
+    link_send_stream_ack(app.up_sys, app.up_comp, ev->u.count.id, a.result, a.seq, a.free,
+                         a.depth, a.underruns, a.joint);
+}
+
+static void on_stream_item(const link_event_t *ev)
+{
+    stream_ack_t a;
+    app.up_sys = ev->sysid;
+    app.up_comp = ev->compid;
+    stream_item(&app.st, &app.bank[app.active], &app.cfg.lim, &app.ctl.seg, ev->u.sitem.id,
+                ev->u.sitem.seq, ev->u.sitem.t_ms, &ev->u.sitem.wp,
+                ev->u.sitem.flags & SCOUT_STREAM_ITEM_LAST, &a);
+    if (!streaming())
+        a.result = SCOUT_STREAM_ERR_NO_STREAM;
+    link_send_stream_ack(app.up_sys, app.up_comp, ev->u.sitem.id, a.result, a.seq, a.free,
+                         a.depth, a.underruns, a.joint);
+}
+
+/* Consumed points leave the queue between updates (a shift of at most 1.3 kB, ~0.4 ms), and
+   the host hears of the room they free, or of a dry spell, at once. */
+static void stream_poll(uint32_t now)
+{
+    stream_ack_t a;
+    if (!streaming() || (int32_t)(app.next_due - now) < RX_SLACK_MS)
+        return;
+    if (stream_compact(&app.st, &app.bank[app.active], &app.ctl.seg))
+        app.st.flags |= STREAM_NOTIFY;
+    if ((app.st.flags & STREAM_NOTIFY) && hal_uart_tx_space() >= LINK_STREAM_ACK_FRAME + TELEM_RESERVE) {
+        app.st.flags &= (uint8_t)~STREAM_NOTIFY;
+        stream_report(&app.st, &app.bank[app.active], app.ctl.seg, &a);
+        send_stream_ack(&a);
+    }
 }
 
 /* ---- parameters ---- */
@@ -422,6 +507,13 @@ static void on_refused(const link_event_t *ev)
         link_send_traj_ack(ev->sysid, ev->compid, ev->u.item.id, SCOUT_TRAJ_ERR_AUTH, ev->u.item.seq, 255,
                            0);
         break;
+    case EV_STREAM_OPEN:
+        link_send_stream_ack(ev->sysid, ev->compid, ev->u.count.id, SCOUT_STREAM_ERR_AUTH, 0, 0, 0, 0, 255);
+        break;
+    case EV_STREAM_ITEM:
+        link_send_stream_ack(ev->sysid, ev->compid, ev->u.sitem.id, SCOUT_STREAM_ERR_AUTH, ev->u.sitem.seq,
+                             0, 0, 0, 255);
+        break;
     case EV_PARAM_SET:
         idx = params_find(ev->u.param.id);
         if (idx >= 0 && idx < P_COUNT)
@@ -462,6 +554,12 @@ static void dispatch(const link_event_t *ev)
         break;
     case EV_TRAJ_ITEM:
         on_item(ev, now);
+        break;
+    case EV_STREAM_OPEN:
+        on_stream_open(ev);
+        break;
+    case EV_STREAM_ITEM:
+        on_stream_item(ev);
         break;
     case EV_PARAM_SET:
     case EV_PARAM_READ:
@@ -569,13 +667,18 @@ void app_control_update(void)
     control_measure(&app.ctl, &app.cfg, sums);
     if (running()) {
         const traj_t *t = &app.bank[app.active];
-        app.traj_ms = now - app.t0;
-        control_run(&app.ctl, &app.cfg, t, app.traj_ms);
+        uint32_t rel;
+        if (streaming())
+            rel = stream_clock(&app.st, t, now, &app.t0, &app.traj_ms);
+        else
+            rel = app.traj_ms = now - app.t0;
+        control_run(&app.ctl, &app.cfg, t, rel);
         attached = hal_servo_attached();
         for (c = 0; c < SCOUT_CH; c++)
             if (attached & (1u << c))
                 hal_servo_command(c, app.ctl.target[c], app.ctl.speed[c]);
-        if (app.state == SCOUT_STATE_RUNNING && app.traj_ms >= traj_end_ms(t))
+        if (app.state == SCOUT_STATE_RUNNING && rel >= traj_end_ms(t) &&
+            (!streaming() || stream_done(&app.st, t, rel)))
             app.state = SCOUT_STATE_DONE;
     }
     hal_marker_update(0);
@@ -641,6 +744,7 @@ void app_poll(void)
 
     upload_poll(&app.up, now, &out);
     send_upload(&out);
+    stream_poll(now);
 
     if (running() && !link_alive(now)) {
         freeze_all();

@@ -147,6 +147,30 @@ static uint8_t decode(link_event_t *ev)
         memcpy(ev->u.item.wp.ff, m.ff, sizeof m.ff);
         return 1;
     }
+    case MAVLINK_MSG_ID_SCOUT_STREAM_OPEN: {
+        mavlink_scout_stream_open_t m;
+        mavlink_msg_scout_stream_open_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_STREAM_OPEN;
+        ev->u.count.id = m.stream_id;
+        ev->u.count.ff_scale = m.ff_scale;
+        return 1;
+    }
+    case MAVLINK_MSG_ID_SCOUT_STREAM_ITEM: {
+        mavlink_scout_stream_item_t m;
+        mavlink_msg_scout_stream_item_decode(&rxmsg, &m);
+        if (!for_us(m.target_system, m.target_component))
+            break;
+        ev->kind = EV_STREAM_ITEM;
+        ev->u.sitem.id = m.stream_id;
+        ev->u.sitem.seq = m.seq;
+        ev->u.sitem.t_ms = m.t_ms;
+        ev->u.sitem.flags = m.flags;
+        memcpy(ev->u.sitem.wp.q, m.q, sizeof m.q);
+        memcpy(ev->u.sitem.wp.ff, m.ff, sizeof m.ff);
+        return 1;
+    }
     case MAVLINK_MSG_ID_PARAM_SET: {
         mavlink_param_set_t m;
         mavlink_msg_param_set_decode(&rxmsg, &m);
@@ -199,7 +223,8 @@ static uint8_t needs_signature(uint32_t msgid)
 {
     return msgid == MAVLINK_MSG_ID_HEARTBEAT || msgid == MAVLINK_MSG_ID_SCOUT_COMMAND ||
            msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_COUNT || msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_ITEM ||
-           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING;
+           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING ||
+           msgid == MAVLINK_MSG_ID_SCOUT_STREAM_OPEN || msgid == MAVLINK_MSG_ID_SCOUT_STREAM_ITEM;
 }
 
 /* Of those, the ones after which the signing timestamp is saved at once, so that they cannot be
@@ -207,7 +232,8 @@ static uint8_t needs_signature(uint32_t msgid)
 static uint8_t save_timestamp_after(uint32_t msgid)
 {
     return msgid == MAVLINK_MSG_ID_SCOUT_COMMAND || msgid == MAVLINK_MSG_ID_SCOUT_TRAJ_COUNT ||
-           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING;
+           msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING ||
+           msgid == MAVLINK_MSG_ID_SCOUT_STREAM_OPEN;
 }
 
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
@@ -348,6 +374,13 @@ void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t re
                         uint16_t seq, uint8_t joint, uint16_t crc)
 {
     mavlink_msg_scout_traj_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, joint, crc);
+}
+
+void link_send_stream_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result, uint16_t seq,
+                          uint8_t free_slots, uint8_t depth, uint16_t underruns, uint8_t joint)
+{
+    mavlink_msg_scout_stream_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, free_slots,
+                                      depth, underruns, joint);
 }
 
 void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,

@@ -15,7 +15,9 @@ enum {
     EV_PARAM_SET,
     EV_PARAM_READ,
     EV_PARAM_LIST,
-    EV_SETUP_SIGNING
+    EV_SETUP_SIGNING,
+    EV_STREAM_OPEN, /* u.count: id, ff_scale */
+    EV_STREAM_ITEM
 };
 
 /* link_rx_byte results. */
@@ -34,6 +36,7 @@ typedef struct {
         struct { uint8_t command; uint16_t nonce, traj_id; } cmd;
         struct { uint16_t id, count; float ff_scale; } count;
         struct { uint16_t id, seq; waypoint_t wp; } item;
+        struct { uint16_t id, seq; uint32_t t_ms; waypoint_t wp; uint8_t flags; } sitem;
         struct { char id[16]; int16_t index; float value; } param;
         struct { uint8_t key[SIGN_KEY_LEN]; uint64_t timestamp; } setup;
     } u;
@@ -69,6 +72,7 @@ uint8_t link_pending(void); /* a frame awaits link_verify */
 #define LINK_FRAME_LEN(payload_len) ((uint16_t)(12u + (payload_len)))
 #define LINK_TELEMETRY_FRAME LINK_FRAME_LEN(94u)
 #define LINK_PARAM_VALUE_FRAME LINK_FRAME_LEN(25u)
+#define LINK_STREAM_ACK_FRAME LINK_FRAME_LEN(12u)
 
 /* Telemetry contents (SCOUT_TELEMETRY). */
 typedef struct {
@@ -95,6 +99,8 @@ void link_send_telemetry(const link_telemetry_t *t);
 void link_send_traj_request(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint16_t seq);
 void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result,
                         uint16_t seq, uint8_t joint, uint16_t crc);
+void link_send_stream_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result, uint16_t seq,
+                          uint8_t free_slots, uint8_t depth, uint16_t underruns, uint8_t joint);
 void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,
                            uint8_t result, uint8_t state);
 void link_send_param_value(const char *id, float value, uint16_t count, uint16_t index);

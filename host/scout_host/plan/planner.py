@@ -120,8 +120,9 @@ def _ik_message(traj, arm: str, msg: str) -> str:
 
 
 def make_plan(robot, traj, arms: str = "both", load: float = 0.0, points: int | None = None,
-              qbars=None, share: str = "old", capacity: int = 64) -> Plan:
-    """Sample, share the load, validate. Raises PlanError (naming the waypoint) when invalid."""
+              qbars=None, share: str = "old", capacity: int | None = 64) -> Plan:
+    """Sample, share the load, validate. Raises PlanError (naming the waypoint) when invalid.
+    capacity None: the plan is streamed (any length; validate.py)."""
     from scout_codegen.ik import IKError, joint_samples
 
     active = resolve_arms(robot, arms)

@@ -1,7 +1,9 @@
 """Checks a plan must pass before anything is sent; each failure names the waypoint and why.
 
-- times: strictly increasing once rounded to the firmware's milliseconds, within its uint16
-  range, at most the firmware's trajectory capacity;
+- times: strictly increasing once rounded to the firmware's milliseconds; uploaded whole
+  (`capacity` given): within SCOUT_TRAJ_ITEM's uint16 range and at most the firmware's
+  trajectory capacity; streamed (`capacity` None): any length, no segment longer than the
+  stream queue's time window (SEGMENT_MS_MAX);
 - workspace: every point reachable (the IK itself reports it, see planner.make_plan);
 - singularity: the translational Jacobian's condition number at most COND_MAX;
 - joint limits: every target inside the joint's soft limits (the firmware's Q_MIN/Q_MAX
@@ -20,6 +22,7 @@ from ..link.contract import Q_ABS_MAX
 
 COND_MAX = 50.0         # Scout: ~5 on line_traj; 133 at q3 = 0.05 rad (arm stretched)
 T_MS_MAX = 65535        # SCOUT_TRAJ_ITEM.t_ms is uint16
+SEGMENT_MS_MAX = 65535  # a stream's queue keeps its times in uint16 ms from its first point
 
 
 class PlanError(ValueError):
@@ -41,12 +44,12 @@ def _where(plan, k: int) -> str:
     return f"waypoint {k} (t = {plan.times[k]:.3f} s)"
 
 
-def validate(plan, capacity: int = 64, check_singular: bool = True) -> None:
+def validate(plan, capacity: int | None = 64, check_singular: bool = True) -> None:
     robot = plan.robot
     K = plan.count
     if K < 2:
         raise PlanError(f"{plan.name}: {K} waypoint(s); need at least 2")
-    if K > capacity:
+    if capacity is not None and K > capacity:
         raise PlanError(f"{plan.name}: {K} waypoints, the firmware holds at most {capacity} "
                         f"(use --points {capacity} or fewer)")
     t = plan.times
@@ -60,7 +63,13 @@ def validate(plan, capacity: int = 64, check_singular: bool = True) -> None:
         if not t_ms[k] > t_ms[k - 1]:
             raise PlanError(f"{plan.name}: {_where(plan, k)}: less than 1 ms after waypoint {k - 1} "
                             "(the firmware's time unit): use fewer --points")
-    if t_ms[-1] > T_MS_MAX:
+    if capacity is None:
+        long = np.flatnonzero(np.diff(t_ms) > SEGMENT_MS_MAX)
+        if long.size:
+            k = int(long[0]) + 1
+            raise PlanError(f"{plan.name}: {_where(plan, k)}: more than {SEGMENT_MS_MAX / 1000:.3f} s "
+                            f"after waypoint {k - 1} (the stream queue's time window)")
+    elif t_ms[-1] > T_MS_MAX:
         raise PlanError(f"{plan.name}: {_where(plan, K - 1)}: the firmware's waypoint times end at "
                         f"{T_MS_MAX / 1000:.3f} s")
     cap = speed_capacity(robot)
