@@ -49,6 +49,7 @@ bench: setup $(BENCH_TARGETS)
 	$(PY) -m scout_codegen.cli accuracy --robot scout3 --traj line_traj --out $(BUILD)/bench
 	$(MAKE) hil-bridge
 	$(PY) -m scout_hil.law_bench --out $(BUILD)/bench
+	$(PY) -m scout_hil.bench_stream --out $(BUILD)/bench
 	$(PY) -m scout_hil.bench
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 

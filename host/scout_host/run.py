@@ -30,7 +30,8 @@ from .errors import UserError
 from .link.contract import Q_UNIT
 from .run_folder import enter_session, run_dir
 from .run_report import json_safe, metrics, summary_text
-from .runner import Interrupted, Progress, Runner, RunFailed, check_firmware_limits, firmware_info
+from .runner import Interrupted, Progress, RunFailed, check_firmware_limits, firmware_info
+from .stream_drive import StreamingRunner, choose_mode, stream_summary
 
 EXIT_OK, EXIT_FAILED, EXIT_USER, EXIT_LINK, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 SKIP_APPROACH_RAD = 0.02      # already at the start: no approach move
@@ -102,7 +103,7 @@ def build_plan(args):
     traj = load_trajectory(args.traj)
     try:
         plan = make_plan(robot, traj, arms=args.arms, load=args.load, points=args.points,
-                         qbars=parse_qbar(args.qbar), share=args.share)
+                         qbars=parse_qbar(args.qbar), share=args.share, capacity=None)
     except PlanError as e:
         raise UserError(f"trajectory refused, nothing sent: {e}") from None
     return robot, traj, plan
@@ -153,7 +154,7 @@ def cmd_run(args) -> int:
 
     enter_session(session, rec, out, created)
     try:
-        runner = Runner(session, rec, say)
+        runner = StreamingRunner(session, rec, say, out, robot)
         signal.signal(signal.SIGINT, on_sigint)
         fw = session.firmware
         m = session.link.mavlink
@@ -162,9 +163,12 @@ def cmd_run(args) -> int:
             "waypoints")
         rec.event(f"connected to system {fw.sysid} on {session.link.port.name}")
         summary["firmware"] = firmware_info(session.link, fw)
-        if plan.count > fw.status.traj_capacity:
-            raise UserError(f"trajectory refused, nothing sent: {plan.count} waypoints, the "
-                            f"firmware holds {fw.status.traj_capacity}")
+        mode = choose_mode(plan.count, 1000 * plan.duration, fw.status.traj_capacity)
+        runner.stream_main = mode == "stream"
+        runner.prm = summary["firmware"]["params"]
+        summary["mode"] = mode
+        rec.event(f"mode {mode}: {plan.count} waypoints, {plan.duration:g} s, the firmware "
+                  f"holds {fw.status.traj_capacity}")
         if fw.status.state in (m.SCOUT_STATE_RUNNING, m.SCOUT_STATE_HOLD):
             runner.command(m.SCOUT_CMD_STOP)
         tel = runner.telemetry()
@@ -191,7 +195,7 @@ def cmd_run(args) -> int:
             runner.drive(enc_app, app.duration, "approach")
         ref = lambda t: np.repeat(traj.position([min(max(t, 0.0), plan.duration)]),
                                   len(robot.arms), axis=0)
-        say(f"running {traj.name}: {plan.count} waypoints in {plan.duration:g} s, arms "
+        say(f"running {traj.name} ({mode}ed): {plan.count} waypoints in {plan.duration:g} s, arms "
             f"{args.arms}, load {args.load:g} kg" + (f", {plan.share} load sharing"
                                                      if plan.share not in ("none",) else ""))
         main_info = runner.drive(enc_main, plan.duration, "main", reference=ref,
@@ -228,6 +232,9 @@ def cmd_run(args) -> int:
         session.__exit__(None, None, None)
         if runner is not None:
             summary["link"] = session.link.stats.as_dict()
+            runner.close()
+            if runner.streamer is not None:
+                summary["stream"] = stream_summary(runner, plan.duration, args.baud)
         rec.event(f"outcome {outcome}: {message or 'completed'}")
         rec.finish()
     summary.update(metrics(out, plan, main_info, rec))

@@ -92,6 +92,12 @@ def summary_text(s: dict) -> str:
     if "internal_force_peak_n" in s:
         L.append(f"  load sharing {s['share']}: peak internal (squeeze) force "
                  f"{s['internal_force_peak_n']:.2f} N")
+    if s.get("stream"):
+        st = s["stream"]
+        L.append(f"  stream: {st['points_taken']} of {st['points']} points taken, "
+                 f"{st['underruns']} underruns, queue depth min {st['depth_min']} / median "
+                 f"{st['depth_median']} of 64 while streaming, {st['resends']} resends, "
+                 f"{100 * st['link_share']:.1f} % of the link (stream.csv)")
     if s.get("link"):
         k = s["link"]
         up = s.get("upload", {})

@@ -147,16 +147,8 @@ class Runner:
     def drive(self, enc, duration: float, phase: str, reference=None, active=None,
               progress: Progress | None = None) -> dict:
         """Upload, START, record until DONE plus the tail. Returns timing and counters."""
-        from .link import UploadRejected, upload
         t_up = time.monotonic()
-        try:
-            res = upload(self.link, enc)
-        except UploadRejected as e:
-            what = {"approach": "the move to the start pose", "main": "the trajectory"}.get(phase, phase)
-            text, n = re.subn(r"waypoint (\d+)", rf"waypoint \1 of {what}", str(e), count=1)
-            raise UploadRejected(text if n else f"{text} ({what})") from None
-        self.rec.event(f"{phase}: uploaded {res.count} waypoints (id {res.traj_id}, crc "
-                       f"{res.crc:#06x}) in {res.seconds * 1e3:.0f} ms, {res.retries} retries")
+        res = self.load(enc, phase)
         status0 = self.rec.last_status
         ack = self.command(self.m.SCOUT_CMD_START, res.traj_id)
         if ack.result != self.m.SCOUT_CMD_ACCEPTED:
@@ -203,6 +195,19 @@ class Runner:
         return {"upload": res, "status_start": status0, "seconds": time.monotonic() - t_start,
                 "telemetry_rows": self.rec.telemetry_rows - rows0,
                 "upload_wall_s": t_start - t_up}
+
+    def load(self, enc, phase: str):
+        """The trajectory into the firmware before START (here: the whole upload)."""
+        from .link import UploadRejected, upload
+        try:
+            res = upload(self.link, enc)
+        except UploadRejected as e:
+            what = {"approach": "the move to the start pose", "main": "the trajectory"}.get(phase, phase)
+            text, n = re.subn(r"waypoint (\d+)", rf"waypoint \1 of {what}", str(e), count=1)
+            raise UploadRejected(text if n else f"{text} ({what})") from None
+        self.rec.event(f"{phase}: uploaded {res.count} waypoints (id {res.traj_id}, crc "
+                       f"{res.crc:#06x}) in {res.seconds * 1e3:.0f} ms, {res.retries} retries")
+        return res
 
     def wait_status(self, timeout: float = 1.5):
         """The next SCOUT_STATUS (1 Hz)."""

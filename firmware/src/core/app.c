@@ -419,6 +419,7 @@ static void on_stream_open(const link_event_t *ev)
     if (fresh) { /* the loaded trajectory is replaced, as by an upload */
         app.active = bank;
         app.loaded = 1;
+        app.ctl.seg = 0; /* the cursor of the run before would compact the new queue */
         if (app.state == SCOUT_STATE_HOLD || app.state == SCOUT_STATE_DONE) {
             freeze_all();
             app.state = SCOUT_STATE_IDLE;
@@ -449,7 +450,7 @@ static void on_stream_item(const link_event_t *ev)
 static void stream_poll(uint32_t now)
 {
     stream_ack_t a;
-    if (!streaming() || (int32_t)(app.next_due - now) < RX_SLACK_MS)
+    if (!streaming() || !(app.st.flags & STREAM_STARTED) || (int32_t)(app.next_due - now) < RX_SLACK_MS)
         return;
     if (stream_compact(&app.st, &app.bank[app.active], &app.ctl.seg))
         app.st.flags |= STREAM_NOTIFY;
