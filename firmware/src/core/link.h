@@ -58,8 +58,8 @@ void link_init(uint8_t sysid);
 void link_set_sysid(uint8_t sysid);
 /* One received byte: LINK_EVENT when it completes a frame for us (ev filled), LINK_VERIFY when
    that frame must first have its signature checked (link_verify), else LINK_NONE. With a key
-   provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING
-   need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
+   provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, SCOUT_STREAM_OPEN / ITEM,
+   PARAM_SET and SETUP_SIGNING need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
 uint8_t link_rx_byte(uint8_t c, link_event_t *ev);
 /* One step of the held frame's signature check (at most half a SHA-256 compression, ~26k
    cycles; marker PA2 high meanwhile): LINK_NONE while the check goes on (4 steps for our
