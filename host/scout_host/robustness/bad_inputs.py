@@ -103,9 +103,10 @@ CASES = [
              "[0.6, -0.08, 0.2] (arm base frame) is out of reach: 0.621 m from the shoulder, the "
              "arm spans 0.110 to 0.310 m",
          {"far.csv": "t,x,y,z\n0,0.1,0,0.15\n1,0.12,0,0.22\n2,0.6,0,0.2\n3,0.1,0,0.15\n"}),
-    Case("too_many_waypoints", "unreachable point", ("run", "line_traj", "--points", "100"), 2,
-         E + "trajectory refused, nothing sent: line_traj: 100 waypoints, the firmware holds at "
-             "most 64 (use --points 64 or fewer)"),
+    # (more than the firmware's 64 waypoints are streamed; finer than its millisecond is not)
+    Case("too_many_waypoints", "unreachable point", ("run", "line_traj", "--points", "4000"), 2,
+         E + "trajectory refused, nothing sent: line_traj: waypoint 3 (t = 0.002 s): less than "
+             "1 ms after waypoint 2 (the firmware's time unit): use fewer --points"),
     # -- command-line arguments ---------------------------------------------------------------
     Case("negative_load", "command line", ("run", "line_traj", "--load", "-1"), 2,
          E + "trajectory refused, nothing sent: --load -1.0: expected a mass >= 0 kg"),
