@@ -1,4 +1,4 @@
-"""The arm plant (shared scout_codegen model + servo models): the compiled per-stage path against
+"""The arm plant (shared scout_model model + servo models): the compiled per-stage path against
 the numpy reference, statics against physics, the two-arm grasp, hard stops, flexible joints,
 and the closed loop with the test firmware."""
 
