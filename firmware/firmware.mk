@@ -43,7 +43,7 @@ FW_CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -g -std=gnu11 $(FW_WARN) \
 FW_LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map=$(FW_OUT)/scout.map \
   -Wl,--section-start=.bootpad=0x20000 -Wl,-u,boot_pad
 
-LAW_GEN := $(GEN)/scout_law.h $(GEN)/scout_law.c $(GEN)/scout_robot.h $(GEN)/scout_contract.h
+LAW_GEN := $(GEN)/scout_law.h $(GEN)/scout_law.c $(GEN)/scout_contract.h
 MAVGEN_STAMP := $(MAVGEN_DIR)/.stamp
 CODEGEN_DEPS := $(wildcard codegen/scout_model/*.py codegen/scout_codegen/*.py codegen/scout_codegen/templates/*) \
   $(wildcard codegen/robots/$(ROBOT).toml) $(FW_DIALECT) firmware/dialect/contract.toml

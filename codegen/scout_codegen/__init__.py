@@ -1,5 +1,5 @@
-"""scout_codegen: the emitters. A law from scout_model -> C and Python units, the robot header
-and the wire contract's header, written to build/gen at build time.
+"""scout_codegen: the emitters. A law from scout_model -> C and Python units, and the wire
+contract's header (with the robot's calibration), written to build/gen at build time.
 
 The model's public names stay importable from here too: user scripts were written against
 `scout_codegen.load_robot`, `sdc`, `exact_sdre_gain` and `psa_law` before the model had a

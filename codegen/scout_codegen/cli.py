@@ -18,7 +18,7 @@ def _law_kw(args) -> dict:
 
 
 def cmd_emit_c(args) -> int:
-    from .emit import build_program, emit_c, emit_python, robot_header, description_digest
+    from .emit import build_program, emit_c, emit_python, description_digest
     from .emit_contract import contract_header
     from scout_model.model import load_robot
     from scout_model.files import write_atomic
@@ -28,7 +28,6 @@ def cmd_emit_c(args) -> int:
     h, c = emit_c(lp, digest)
     out = Path(args.out)
     files = {"scout_law.h": h, "scout_law.c": c, "scout_law.py": emit_python(lp, digest),
-             "scout_robot.h": robot_header(robot, robot.spec.digest),
              "scout_contract.h": contract_header(robot, robot.spec.digest)}
     for name, text in files.items():
         changed = write_atomic(out / name, text)

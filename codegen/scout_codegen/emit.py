@@ -13,12 +13,11 @@ Every unit also has the firmware's integer entry point scout_law_control_q (emit
 """
 from __future__ import annotations
 
-# the stages, one module each: lowering to a program, its C and Python printings, the robot header
+# the stages, one module each: lowering to a program, its C and Python printings
 from .emit_c_unit import emit_c
 from .emit_coulomb import COULOMB_POINTS
 from .emit_py import emit_python
-from .emit_robot import robot_header
 from .law_program import LawProgram, build_program, description_digest, law_op_counts
 
 __all__ = ["COULOMB_POINTS", "LawProgram", "build_program", "description_digest", "emit_c",
-           "emit_python", "law_op_counts", "robot_header"]
+           "emit_python", "law_op_counts"]

@@ -182,14 +182,12 @@ def update_data(period_ms: int, items, sums, ff_scale: float = 0.0, act_mode: in
 def run_update_bench(robot, law_name: str, workdir: Path, data_h: str) -> dict:
     """Build firmware/bench/update_bench.c (the real src/core logic and the law, -Os) around
     data_h, run it on simavr: the marker spans per pin (1..3) and the outputs' digest."""
-    from scout_codegen.emit import robot_header
     from scout_codegen.emit_contract import contract_header
     workdir.mkdir(parents=True, exist_ok=True)
     digest = description_digest(robot, law_name, {})
     h, c = emit_c(build_program(robot, law_name), digest)
     (workdir / "scout_law.h").write_text(h)
     (workdir / "scout_law.c").write_text(c)
-    (workdir / "scout_robot.h").write_text(robot_header(robot, digest))
     # the generated headers src/core includes, as `make firmware` writes them (scout-codegen emit-c)
     (workdir / "scout_contract.h").write_text(contract_header(robot, robot.spec.digest))
     (workdir / "update_data.h").write_text(data_h)
