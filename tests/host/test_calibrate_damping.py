@@ -9,7 +9,8 @@ import pytest
 from scout_model import load_robot
 from scout_model.integrate import rk4_step
 
-from scout_host.calibrate import E_CLIP_RAD, fit_slew, slew_plan, slew_tests
+from scout_host.calibrate.fit import E_CLIP_RAD, fit_slew
+from scout_host.calibrate.poses import slew_plan, slew_tests
 
 
 @pytest.fixture(scope="module")
