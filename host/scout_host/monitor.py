@@ -8,11 +8,13 @@ import time
 import numpy as np
 
 from .link.contract import CHANNELS, Q_UNIT
+from .live import summary_line
 
 EXAMPLES = """examples:
   scout-host monitor --port /dev/ttyACM0
   scout-host monitor --seconds 5              # the simulator, 5 s, then exit
   scout-host monitor --port /dev/ttyACM0 --log /tmp/mon   # also record tlog + CSV there
+  scout-host monitor --live                   # and plot it in a window
 """
 
 
@@ -26,6 +28,9 @@ def register(sub) -> None:
     p.add_argument("--rate", type=float, default=4.0, metavar="HZ", help="screen refreshes per "
                                                                          "second (default 4)")
     p.add_argument("--log", metavar="DIR", help="record run.tlog and telemetry.csv into DIR")
+    p.add_argument("--live", action="store_true",
+                   help="also plot joints, torque and speed commands in a window (matplotlib; "
+                        "see scout-host run --help)")
     add_link_args(p)
     p.set_defaults(fn=cmd_monitor)
 
@@ -68,9 +73,11 @@ def cmd_monitor(args) -> int:
         Path(args.log).mkdir(parents=True, exist_ok=True)
         rec = Recorder(args.log, load_robot("scout3"))
     tty = sys.stdout.isatty()
+    view = None
     try:
         with Session(args, recorder=rec, say=lambda s: print(s, flush=True)) as s:
             m = s.link.mavlink
+            view = _start_live(args, s.link, rec)
             tel = status = None
             t_end = time.monotonic() + args.seconds if args.seconds > 0 else None
             next_draw = 0.0
@@ -103,6 +110,29 @@ def cmd_monitor(args) -> int:
         print(f"scout-host: link lost: {e}", file=sys.stderr)
         return 3
     finally:
+        if view is not None:
+            print(summary_line(view.close()), flush=True)
         if rec is not None:
             rec.finish()
     return 0
+
+
+def _start_live(args, link, rec):
+    """The live view fed by the Recorder's rows (--log), else from the link's messages."""
+    from . import live
+    arms = rec.arm_names if rec is not None else [a.name for a in _robot().arms]
+    view = live.start(args, arms, [True] * len(arms), "scout-host monitor", save_dir=args.log)
+    if view is None:
+        return None
+    if rec is not None:
+        rec.on_telemetry.append(view.push)
+    else:
+        t0 = time.monotonic()
+        link.listeners.append(lambda msg: msg.get_type() == "SCOUT_TELEMETRY"
+                              and view.push(live.row_from_telemetry(msg, t0)))
+    return view
+
+
+def _robot():
+    from scout_codegen import load_robot
+    return load_robot("scout3")

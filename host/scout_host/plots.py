@@ -54,6 +54,62 @@ class RunData:
         return v[self.main] if which == "main" else v
 
 
+# The panels, drawn into axes the caller made: the run folder's figures and the live view
+# (live_view.py) lay out the same panels, so both show the same lines. Each returns its data
+# lines by telemetry column, so that a caller can move them to new data.
+def draw_joints(axs, a: int, name: str, n: int, t, col, waypoints=None) -> dict:
+    """Arm a's joint angles, measured and desired, one axis per joint; waypoints: (times, q)."""
+    lines = {}
+    for j in range(n):
+        c = CHANNELS[a * n + j]
+        ax = axs[j]
+        lines[f"q_{c}"], = ax.plot(t, col(f"q_{c}"), label="measured (pot)")
+        lines[f"q_des_{c}"], = ax.plot(t, col(f"q_des_{c}"), "--", label="desired (interpolated)")
+        if waypoints is not None:
+            ax.plot(waypoints[0], waypoints[1][:, a, j], "k.", ms=4, label="waypoints")
+        ax.set_ylabel(f"q{j + 1} (rad)")
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=7, loc="best")
+    axs[0].set_title(f"{name} arm: joint angles")
+    return lines
+
+
+def draw_error(ax, shown, t, col, xlabel: str) -> dict:
+    """End-effector error per arm; shown: (arm name, legend label) of the arms to draw."""
+    lines = {}
+    for name, label in shown:
+        lines[f"err_{name}_mm"], = ax.plot(t, col(f"err_{name}_mm"), label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("end-effector error (mm)")
+    ax.set_title("end-effector position error (measured vs desired)")
+    ax.grid(alpha=0.3)
+    if shown:
+        ax.legend(fontsize=8)
+    return lines
+
+
+def draw_torques_speeds(axs, chans, t, col, xlabel: str) -> dict:
+    """Torque commands (axs[0]) and the servos' speed commands (axs[1]) of the channels."""
+    lines = {}
+    for c in chans:
+        lines[f"u_{c}"], = axs[0].plot(t, col(f"u_{c}"), label=c)
+        lines[f"speed_{c}"], = axs[1].plot(t, col(f"speed_{c}"), label=c)
+    axs[0].set_ylabel("torque command u (N m)")
+    axs[1].set_ylabel("servo speed command")
+    axs[1].set_ylim(0, 265)
+    axs[1].set_xlabel(xlabel)
+    axs[0].set_title("law + feed-forward torque, and the speed map's output")
+    for ax in axs:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3)
+    return lines
+
+
+def active_channels(active, n: int) -> list[str]:
+    """The channels of the arms that follow the trajectory, in CHANNELS order."""
+    return [c for i, c in enumerate(CHANNELS) if active[i // n]]
+
+
 def plot_run(run_dir) -> list[Path]:
     """Every figure of a run folder into RUN_DIR/plots/; returns the paths."""
     plt = _plt()
@@ -67,35 +123,22 @@ def plot_run(run_dir) -> list[Path]:
     plan_t = np.asarray(r.plan.get("times", []), dtype=float)
     plan_q = np.asarray(r.plan.get("q", []), dtype=float)
 
+    col = lambda name: r.col(name, which)
+    waypoints = (plan_t, plan_q) if plan_q.size and which == "main" else None
+
     # joints: desired vs measured, per arm
     for a, name in enumerate(r.arms):
         fig, axs = plt.subplots(r.n, 1, figsize=(7, 2.2 * r.n), sharex=True)
-        for j in range(r.n):
-            c = CHANNELS[a * r.n + j]
-            ax = axs[j]
-            ax.plot(t, r.col(f"q_{c}", which), label="measured (pot)")
-            ax.plot(t, r.col(f"q_des_{c}", which), "--", label="desired (interpolated)")
-            if plan_q.size and r.active[a] and which == "main":
-                ax.plot(plan_t, plan_q[:, a, j], "k.", ms=4, label="waypoints")
-            ax.set_ylabel(f"q{j + 1} (rad)")
-            ax.grid(alpha=0.3)
-        axs[0].legend(fontsize=7, loc="best")
-        axs[0].set_title(f"{name} arm: joint angles")
+        draw_joints(axs, a, name, r.n, t, col, waypoints if r.active[a] else None)
         axs[-1].set_xlabel(xlabel)
         paths.append(_save(fig, out / f"joints_{name}.png"))
         plt.close(fig)
 
     # end-effector error
     fig, ax = plt.subplots(figsize=(7, 3))
-    for a, name in enumerate(r.arms):
-        e = r.col(f"err_{name}_mm", which)
-        if np.isfinite(e).any():
-            ax.plot(t, e, label=f"{name} (peak {np.nanmax(e):.1f} mm)")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("end-effector error (mm)")
-    ax.set_title("end-effector position error (measured vs desired)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    shown = [(name, f"{name} (peak {np.nanmax(e):.1f} mm)") for name in r.arms
+             if np.isfinite(e := col(f"err_{name}_mm")).any()]
+    draw_error(ax, shown, t, col, xlabel)
     paths.append(_save(fig, out / "ee_error.png"))
     plt.close(fig)
 
@@ -121,21 +164,7 @@ def plot_run(run_dir) -> list[Path]:
 
     # torques and speed commands
     fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for a, name in enumerate(r.arms):
-        if not r.active[a]:
-            continue
-        for j in range(r.n):
-            c = CHANNELS[a * r.n + j]
-            axs[0].plot(t, r.col(f"u_{c}", which), label=c)
-            axs[1].plot(t, r.col(f"speed_{c}", which), label=c)
-    axs[0].set_ylabel("torque command u (N m)")
-    axs[1].set_ylabel("servo speed command")
-    axs[1].set_ylim(0, 265)
-    axs[1].set_xlabel(xlabel)
-    axs[0].set_title("law + feed-forward torque, and the speed map's output")
-    for ax in axs:
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=3)
+    draw_torques_speeds(axs, active_channels(r.active, r.n), t, col, xlabel)
     paths.append(_save(fig, out / "torques_speeds.png"))
     plt.close(fig)
 

@@ -26,6 +26,7 @@ import sys
 
 import numpy as np
 
+from . import live
 from .errors import UserError
 from .link.contract import Q_UNIT
 from .run_folder import enter_session, run_dir
@@ -60,6 +61,10 @@ def register(sub) -> None:
                         "30; the study measured 14 mm with one arm and < 20 mm with two)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures (scout-host plot "
                                                             "makes them later)")
+    p.add_argument("--live", action="store_true",
+                   help="show joints, end-effector error, torque and speed commands in a window "
+                        "while the run goes (matplotlib); without a display it says so and the "
+                        "run goes on; MPLBACKEND=Agg draws it offscreen into plots/live.png")
     add_link_args(p)
     p.set_defaults(fn=cmd_run)
 
@@ -152,7 +157,12 @@ def cmd_run(args) -> int:
             raise KeyboardInterrupt
 
     enter_session(session, rec, out, created)
+    view = None
     try:
+        view = live.start(args, rec.arm_names, plan.active, f"scout-host run {traj.name}, arms "
+                          f"{args.arms}", save_dir=out)
+        if view is not None:
+            rec.on_telemetry.append(view.push)
         runner = Runner(session, rec, say)
         signal.signal(signal.SIGINT, on_sigint)
         fw = session.firmware
@@ -228,6 +238,10 @@ def cmd_run(args) -> int:
         session.__exit__(None, None, None)
         if runner is not None:
             summary["link"] = session.link.stats.as_dict()
+        if view is not None:
+            summary["live_view"] = view.close()
+            rec.event(live.summary_line(summary["live_view"]))
+            say(live.summary_line(summary["live_view"]))
         rec.event(f"outcome {outcome}: {message or 'completed'}")
         rec.finish()
     summary.update(metrics(out, plan, main_info, rec))
