@@ -182,6 +182,16 @@ class LiveView:
     def push(self, row: dict) -> None:
         self.feed.push(row)
 
+    def abort(self) -> None:
+        """End the viewer at once, leaving nothing (the command never got going)."""
+        self.proc.kill()
+        self.proc.wait()
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+
     def close(self, timeout: float = 15.0) -> dict:
         """End the feed and collect the viewer's report (it waits for nothing else: a window
         stays open after the run until it is closed)."""

@@ -156,13 +156,18 @@ def cmd_run(args) -> int:
         else:
             raise KeyboardInterrupt
 
-    enter_session(session, rec, out, created)
-    view = None
+    # started first: the window opens while the robot connects and sees its first telemetry
+    view = live.start(args, rec.arm_names, plan.active, f"scout-host run {traj.name}, arms "
+                      f"{args.arms}", save_dir=out)
+    if view is not None:
+        rec.on_telemetry.append(view.push)
     try:
-        view = live.start(args, rec.arm_names, plan.active, f"scout-host run {traj.name}, arms "
-                          f"{args.arms}", save_dir=out)
+        enter_session(session, rec, out, created)
+    except BaseException:
         if view is not None:
-            rec.on_telemetry.append(view.push)
+            view.abort()                # nothing ran: no window, nothing left in the folder
+        raise
+    try:
         runner = Runner(session, rec, say)
         signal.signal(signal.SIGINT, on_sigint)
         fw = session.firmware
