@@ -168,9 +168,9 @@ class LiveView:
     """The viewer process and the feed into it. close() ends the feed; the viewer then saves
     its last frame (with a run folder) and reports its figures, which close() returns."""
 
-    def __init__(self, arm_names, active, title: str, save_dir=None):
+    def __init__(self, arm_names, active, title: str, save_dir=None, q_limits=None):
         spec = {"arms": list(arm_names), "active": [bool(x) for x in active],
-                "n": len(CHANNELS) // len(arm_names), "title": title,
+                "n": len(CHANNELS) // len(arm_names), "title": title, "q_limits": q_limits,
                 "fields": fields(arm_names), "save": str(save_dir) if save_dir else None}
         # a session of its own: Ctrl-C in the terminal stops the run, not the window
         self.proc = subprocess.Popen([sys.executable, "-m", "scout_host.live_view", json.dumps(spec)],
@@ -229,10 +229,11 @@ class LiveView:
         return self.result
 
 
-def start(args, arm_names, active, title: str, save_dir=None, warn=None):
+def start(args, robot, active, title: str, save_dir=None, warn=None):
     """The live view when `--live` is given and can run here, else None (with a message)."""
     if not getattr(args, "live", False):
         return None
+    arm_names = [a.name for a in robot.arms]
     warn = warn or (lambda s: print(s, file=sys.stderr, flush=True))
     why = display_problem()
     if why:
@@ -240,7 +241,8 @@ def start(args, arm_names, active, title: str, save_dir=None, warn=None):
         warn(f"scout-host: --live: {why}: going on without the live view; the figures are "
              f"written to {where} as always (MPLBACKEND=Agg draws the live view offscreen)")
         return None
-    return LiveView(arm_names, active, title, save_dir)
+    # the joints' ranges as the joint-angle axes: the view need not rescale them mid-run
+    return LiveView(arm_names, active, title, save_dir, [list(j.limits) for j in robot.joints])
 
 
 def summary_line(res: dict) -> str:

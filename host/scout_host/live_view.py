@@ -6,7 +6,7 @@ The figure is laid out from the run folder's panels (plots.draw_joints, draw_err
 draw_torques_speeds) in one window: joints per arm, end-effector error, torque and speed
 commands over the last WINDOW_S seconds of host time. A frame copies the static background
 back and draws only the data lines (blitting); the axes are redrawn in full only when the data
-leave them (the time axis jumps a quarter window at a time, value axes only grow). A frame
+leave them (the time axis jumps half a window at a time, value axes only grow). A frame
 that would start late is skipped, not queued: the view shows the newest data it has.
 """
 from __future__ import annotations
@@ -22,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .link.contract import CHANNELS as CH
 from .live import FRAME_HZ, NON_INTERACTIVE, RING_SAMPLES, LiveRing
 
 WINDOW_S = 20.0
+ERR_MM = 20.0
+MARGIN = {"q": 0.3, "err": 5.0, "u": 0.5, "speed": 10.0}
 XLABEL = "host time (s)"
 
 
@@ -49,7 +52,18 @@ class LiveFigure:
         axs = [fig.add_subplot(gs[n + 1, 0]), fig.add_subplot(gs[n + 1, 1])]
         self.lines.update(draw_torques_speeds(axs, active_channels(active, n), no_t, empty, XLABEL))
         axs[0].set_xlabel(XLABEL)
-        self.fixed = {axs[1]: axs[1].get_ylim()}        # the speed command's 0..255 scale
+        # value axes that start on a known scale (they still widen if the data leave it):
+        # the speed command's 0..255, the joints' ranges, the error up to ERR_MM
+        self.fixed = {axs[1]: axs[1].get_ylim(), err_ax: (0.0, ERR_MM)}
+        for name, line in self.lines.items():
+            if name.startswith("q_") and spec.get("q_limits"):
+                lo, hi = spec["q_limits"][CH.index(name.rsplit("_", 1)[1]) % n]
+                self.fixed[line.axes] = (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+        for ax, lim in self.fixed.items():
+            ax.set_ylim(*lim)
+        self.err_ax = err_ax
+        # a value axis starts this far around its first data (rad, mm, N m)
+        self.margin = {line.axes: MARGIN[name.split("_")[0]] for name, line in self.lines.items()}
         self.axes = list(dict.fromkeys(line.axes for line in self.lines.values()))
         self.status = fig.text(0.01, 0.995, "", va="top", fontsize=9)
         fig.suptitle(spec.get("title", "scout-host live"))
@@ -80,7 +94,7 @@ class LiveFigure:
         t = data[:, self.index["host_time_s"]]
         full = self.bg is None
         if len(t) and (self.xlim is None or t[-1] > self.xlim[1]):
-            lo = max(t[-1] + 0.25 * self.window - self.window, t[0])
+            lo = max(t[-1] + 0.5 * self.window - self.window, t[0])
             self.xlim = (lo, lo + self.window)
             for ax in self.axes:
                 ax.set_xlim(*self.xlim)
@@ -105,7 +119,8 @@ class LiveFigure:
         return full
 
     def _grow(self, ax, y: np.ndarray) -> bool:
-        """Widen a value axis that the data leave (never narrow it: no redraw per frame)."""
+        """Widen a value axis that the data leave, by at least half its span (never narrow
+        it): a few full redraws in a run, not one per frame."""
         if not y.size:
             return False
         ymin, ymax = float(y.min()), float(y.max())
@@ -113,10 +128,17 @@ class LiveFigure:
         if cur is not None and cur[0] <= ymin and ymax <= cur[1]:
             self.ylim[ax] = cur
             return False
-        lo, hi = (ymin, ymax) if cur is None else (min(cur[0], ymin), max(cur[1], ymax))
-        pad = 0.15 * max(hi - lo, 0.05 * max(abs(lo), abs(hi)), 1e-3)
-        self.ylim[ax] = (lo - pad, hi + pad)
-        ax.set_ylim(*self.ylim[ax])
+        if cur is None:
+            m = max(0.25 * (ymax - ymin), self.margin[ax])
+            lim = (ymin - m, ymax + m)
+        else:
+            half = 0.5 * (cur[1] - cur[0])
+            lim = (min(cur[0], ymin - half) if ymin < cur[0] else cur[0],
+                   max(cur[1], ymax + half) if ymax > cur[1] else cur[1])
+        if ax is self.err_ax:
+            lim = (0.0, lim[1])
+        self.ylim[ax] = lim
+        ax.set_ylim(*lim)
         return True
 
     def save(self, path: Path) -> None:
@@ -235,6 +257,7 @@ def report(obj: dict) -> None:
 
 def main(argv=None) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the run stops on Ctrl-C; this ends on EOF
+    os.nice(5)                  # a busy machine gives the link and the simulator the CPU first
     argv = sys.argv[1:] if argv is None else argv
     spec = json.loads(argv[0])
     fd = sys.stdin.fileno()

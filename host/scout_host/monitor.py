@@ -120,8 +120,9 @@ def cmd_monitor(args) -> int:
 def _start_live(args, link, rec):
     """The live view fed by the Recorder's rows (--log), else from the link's messages."""
     from . import live
-    arms = rec.arm_names if rec is not None else [a.name for a in _robot().arms]
-    view = live.start(args, arms, [True] * len(arms), "scout-host monitor", save_dir=args.log)
+    robot = rec.robot if rec is not None else _robot()
+    view = live.start(args, robot, [True] * len(robot.arms), "scout-host monitor",
+                      save_dir=args.log)
     if view is None:
         return None
     if rec is not None:

@@ -157,7 +157,7 @@ def cmd_run(args) -> int:
             raise KeyboardInterrupt
 
     # started first: the window opens while the robot connects and sees its first telemetry
-    view = live.start(args, rec.arm_names, plan.active, f"scout-host run {traj.name}, arms "
+    view = live.start(args, robot, plan.active, f"scout-host run {traj.name}, arms "
                       f"{args.arms}", save_dir=out)
     if view is not None:
         rec.on_telemetry.append(view.push)
