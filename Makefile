@@ -50,6 +50,8 @@ bench: setup $(BENCH_TARGETS)
 	$(MAKE) hil-bridge
 	$(PY) -m scout_hil.law_bench --out $(BUILD)/bench
 	$(PY) -m scout_hil.bench
+	$(MAKE) firmware
+	$(PY) -m scout_host.live_bench --out $(BUILD)/bench
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 
 # Robustness figures (issue 8): fuzzing, the signature cost, then garbage on the wire, the

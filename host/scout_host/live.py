@@ -237,9 +237,9 @@ def start(args, robot, active, title: str, save_dir=None, warn=None):
     warn = warn or (lambda s: print(s, file=sys.stderr, flush=True))
     why = display_problem()
     if why:
-        where = f"{save_dir}/plots" if save_dir else "nowhere (no run folder)"
-        warn(f"scout-host: --live: {why}: going on without the live view; the figures are "
-             f"written to {where} as always (MPLBACKEND=Agg draws the live view offscreen)")
+        figures = f"; the figures are written to {save_dir}/plots as always" if save_dir else ""
+        warn(f"scout-host: --live: {why}: going on without the live view{figures} "
+             "(MPLBACKEND=Agg draws the live view offscreen)")
         return None
     # the joints' ranges as the joint-angle axes: the view need not rescale them mid-run
     return LiveView(arm_names, active, title, save_dir, [list(j.limits) for j in robot.joints])
