@@ -50,7 +50,8 @@ def fields(arm_names) -> list[str]:
 def record_struct(arm_names) -> struct.Struct:
     s = struct.Struct(f"<{len(fields(arm_names))}d")
     if s.size > select.PIPE_BUF:       # the pipe's all-or-nothing write is what keeps records whole
-        raise ValueError(f"a live record of {s.size} B is larger than PIPE_BUF ({select.PIPE_BUF} B)")
+        raise ValueError(f"a live record of {s.size} B is larger than PIPE_BUF "
+                         f"({select.PIPE_BUF} B)")
     return s
 
 
@@ -147,7 +148,8 @@ class LiveRing:
         """The held records, oldest first (a copy)."""
         n = len(self)
         start = (self.total - n) % self.capacity
-        return np.concatenate([self.buf[start:start + n], self.buf[:max(0, start + n - self.capacity)]])
+        wrapped = max(0, start + n - self.capacity)
+        return np.concatenate([self.buf[start:start + n], self.buf[:wrapped]])
 
     def column(self, name: str, data: np.ndarray | None = None) -> np.ndarray:
         return (self.array() if data is None else data)[:, self.index[name]]
@@ -168,14 +170,16 @@ class LiveView:
     """The viewer process and the feed into it. close() ends the feed; the viewer then saves
     its last frame (with a run folder) and reports its figures, which close() returns."""
 
-    def __init__(self, arm_names, active, title: str, save_dir=None, q_limits=None):
+    def __init__(self, arm_names, active, title: str, save_dir=None, q_limits=None,
+                 png: bool = True):
         spec = {"arms": list(arm_names), "active": [bool(x) for x in active],
                 "n": len(CHANNELS) // len(arm_names), "title": title, "q_limits": q_limits,
-                "fields": fields(arm_names), "save": str(save_dir) if save_dir else None}
+                "fields": fields(arm_names), "save": str(save_dir) if save_dir else None,
+                "png": png}
         # a session of its own: Ctrl-C in the terminal stops the run, not the window
-        self.proc = subprocess.Popen([sys.executable, "-m", "scout_host.live_view", json.dumps(spec)],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     start_new_session=True)
+        self.proc = subprocess.Popen([sys.executable, "-m", "scout_host.live_view",
+                                      json.dumps(spec)], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, start_new_session=True)
         self.feed = LiveFeed(self.proc.stdin.fileno(), arm_names)
         self.result = None
 
@@ -242,7 +246,8 @@ def start(args, robot, active, title: str, save_dir=None, warn=None):
              "(MPLBACKEND=Agg draws the live view offscreen)")
         return None
     # the joints' ranges as the joint-angle axes: the view need not rescale them mid-run
-    return LiveView(arm_names, active, title, save_dir, [list(j.limits) for j in robot.joints])
+    return LiveView(arm_names, active, title, save_dir, [list(j.limits) for j in robot.joints],
+                    png=not getattr(args, "no_plots", False))
 
 
 def summary_line(res: dict) -> str:

@@ -78,7 +78,8 @@ def one_run(out: Path, live: bool) -> dict:
         v, pr = s["live_view"]["viewer"], s["live_view"]["producer"]
         if v.get("error"):
             raise RuntimeError(f"the live view did not run: {v['error']}")
-        res.update({"frame_hz": v["frame_hz"], "frames": v["frames"], "frames_skipped": v["skipped"],
+        res.update({"frame_hz": v["frame_hz"], "frames": v["frames"],
+                    "frames_skipped": v["skipped"],
                     "full_redraws": v["full_redraws"], "draw_ms_median": v["draw_ms_median"],
                     "draw_ms_max": v["draw_ms_max"], "latency_ms_median": v["latency_ms_median"],
                     "latency_ms_max": v["latency_ms_max"], "samples_pushed": pr["pushed"],
@@ -99,7 +100,8 @@ ROWS = [("telemetry rate in the motion (Hz)", "telemetry_hz_main"),
         ("link: bytes received per s", "rx_bytes_per_s"),
         ("link: RTT median (ms)", "rtt_ms_median"), ("link: RTT max (ms)", "rtt_ms_max"),
         ("link: invalid + lost frames", "bad_frames"), ("firmware overruns", "overruns"),
-        ("drawing rate (frames/s, asked 15)", "frame_hz"), ("frames skipped (late)", "frames_skipped"),
+        ("drawing rate (frames/s, asked 15)", "frame_hz"),
+        ("frames skipped (late)", "frames_skipped"),
         ("full redraws", "full_redraws"), ("draw time median (ms)", "draw_ms_median"),
         ("draw time max (ms)", "draw_ms_max"),
         ("sample to frame latency median (ms)", "latency_ms_median"),

@@ -239,14 +239,14 @@ class Viewer:
                 "latency_ms_max": ms(self.latency_s, 100), "window_closed": self.closed}
 
 
-def save(viewer: Viewer, run_dir: Path) -> None:
+def save(viewer: Viewer, run_dir: Path, png: bool = True) -> None:
     """What the view held at the end: live_view.npz (its records, by column) and, unless its
-    window was closed, the last frame as plots/live.png."""
+    window was closed (or png is False: --no-plots), the last frame as plots/live.png."""
     data = viewer.ring.array()
     tmp = run_dir / "live_view.tmp.npz"
     np.savez(tmp, **{k: data[:, i] for k, i in viewer.ring.index.items()})
     tmp.replace(run_dir / "live_view.npz")
-    if not viewer.closed:
+    if not viewer.closed and png:
         viewer.fig.save(run_dir / "plots" / "live.png")
 
 
@@ -277,7 +277,7 @@ def main(argv=None) -> int:
         return 1
     viewer.run()
     if spec.get("save"):
-        save(viewer, Path(spec["save"]))
+        save(viewer, Path(spec["save"]), spec.get("png", True))
     report(viewer.report())
     if viewer.gui and not viewer.closed:
         viewer.fig.status.set_text(viewer.fig.status.get_text() + "   (ended: close the window)")

@@ -64,7 +64,8 @@ def register(sub) -> None:
     p.add_argument("--live", action="store_true",
                    help="show joints, end-effector error, torque and speed commands in a window "
                         "while the run goes (matplotlib); without a display it says so and the "
-                        "run goes on; MPLBACKEND=Agg draws it offscreen into plots/live.png")
+                        "run goes on; MPLBACKEND=Agg draws it offscreen. Its last frame: "
+                        "plots/live.png")
     add_link_args(p)
     p.set_defaults(fn=cmd_run)
 

@@ -104,10 +104,42 @@ def test_a_slow_drawer_never_blocks_the_producer():
             os.close(r)
 
 
+def test_the_figure_shows_what_the_ring_holds():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scout_host.live_view import WINDOW_S, LiveFigure
+    spec = {"arms": ARMS, "active": [True, False], "n": 3, "title": "test",
+            "q_limits": [[-1.6, 1.6], [-3.2, 0.0], [0.0, 3.2]]}
+    ring = live.LiveRing(ARMS, capacity=1000)
+    ring.append(np.array([[r[0], 0.0, *r[1:]] for r in map(as_record, range(600))]))
+    f = LiveFigure(plt, spec, ring.index)
+    try:
+        f.frame(ring.array(), "status")
+        t = np.array([row(k)["host_time_s"] for k in range(600)])      # 30 s of samples
+        assert f.xlim[1] >= t[-1] and f.xlim[1] - f.xlim[0] == pytest.approx(WINDOW_S)
+        shown = t >= f.xlim[0]
+        assert 0 < shown.sum() < 600
+        # the panels of the run folder's figures: every arm's joints; the error, torques and
+        # speeds of the arm that follows the trajectory (left)
+        left = CHANNELS[:3]
+        assert set(f.lines) == ({f"q_{c}" for c in CHANNELS} | {f"q_des_{c}" for c in CHANNELS}
+                                | {"err_left_mm"} | {f"u_{c}" for c in left}
+                                | {f"speed_{c}" for c in left})
+        for name, line in f.lines.items():
+            y = np.array([row(k)[name] for k in range(600)])[shown]
+            np.testing.assert_array_equal(line.get_xdata(), t[shown])
+            np.testing.assert_array_equal(line.get_ydata(), y)
+            lo, hi = line.axes.get_ylim()                 # widened where the data left it
+            assert lo <= y.min() and y.max() <= hi, name
+    finally:
+        plt.close(f.fig)
+
+
 def test_row_from_telemetry_uses_the_contracts_units(dialect_built):
     m = dialect.load()
-    msg = m.MAVLink_scout_telemetry_message(1000, 50, 8000, 3, 3, 1, [-6747, -24951, 23529, 1, 2, 3],
-                                            [0] * 6, [7, 8, 9, 10, 11, 12], [100, -200, 0, 0, 0, 5],
+    msg = m.MAVLink_scout_telemetry_message(1000, 50, 8000, 3, 3, 1,
+                                            [-6747, -24951, 23529, 1, 2, 3], [0] * 6, [7, 8, 9, 10, 11, 12], [100, -200, 0, 0, 0, 5],
                                             [3000] * 6, [3000] * 6, [255, 0, 1, 2, 3, 4])
     r = live.row_from_telemetry(msg, t0=0.0)
     assert r["q_L1"] == pytest.approx(-6747 / UNITS["q_per_rad"])
