@@ -51,6 +51,8 @@ bench: setup $(BENCH_TARGETS)
 	$(PY) -m scout_bench.law_bench --out $(BUILD)/bench
 	$(PY) -m scout_bench.streaming --out $(BUILD)/bench
 	$(PY) -m scout_bench.hil
+	$(MAKE) firmware
+	$(PY) -m scout_bench.live_view_cost --out $(BUILD)/bench
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 
 # Robustness figures: fuzzing, the signature cost, then garbage on the wire, the

@@ -28,6 +28,7 @@ import numpy as np
 
 from scout_model.payload import Payload
 
+from . import live
 from .errors import UserError
 from .link.contract import Q_UNIT
 from .run_folder import enter_session, run_dir
@@ -63,6 +64,11 @@ def register(sub) -> None:
                         "30; the study measured 14 mm with one arm and < 20 mm with two)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures (scout-host plot "
                                                             "makes them later)")
+    p.add_argument("--live", action="store_true",
+                   help="show joints, end-effector error, torque and speed commands in a window "
+                        "while the run goes (matplotlib); without a display it says so and the "
+                        "run goes on; MPLBACKEND=Agg draws it offscreen. Its last frame: "
+                        "plots/live.png")
     add_link_args(p)
     p.set_defaults(fn=cmd_run)
 
@@ -153,7 +159,17 @@ def cmd_run(args) -> int:
         else:
             raise KeyboardInterrupt
 
-    enter_session(session, rec, out, created)
+    # started first: the window opens while the robot connects and sees its first telemetry
+    view = live.start(args, robot, plan.active, f"scout-host run {traj.name}, arms "
+                      f"{args.arms}", save_dir=out)
+    if view is not None:
+        rec.on_telemetry.append(view.push)
+    try:
+        enter_session(session, rec, out, created)
+    except BaseException:
+        if view is not None:
+            view.abort()                # nothing ran: no window, nothing left in the folder
+        raise
     try:
         runner = StreamingRunner(session, rec, say, out, robot)
         signal.signal(signal.SIGINT, on_sigint)
@@ -236,6 +252,10 @@ def cmd_run(args) -> int:
             runner.close()
             if runner.streamer is not None:
                 summary["stream"] = stream_summary(runner, plan.duration, args.baud)
+        if view is not None:
+            summary["live_view"] = view.close()
+            rec.event(live.summary_line(summary["live_view"]))
+            say(live.summary_line(summary["live_view"]))
         rec.event(f"outcome {outcome}: {message or 'completed'}")
         rec.finish()
     summary.update(metrics(out, plan, main_info, rec))
