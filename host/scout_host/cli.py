@@ -15,6 +15,7 @@ from .errors import UserError
 # module -> it defines register(subparsers) adding its subcommand(s) with set_defaults(fn=...)
 COMMANDS = [
     "scout_host.run",            # run TRAJ
+    "scout_host.jog.cli",        # jog (live setpoints from the keyboard)
     "scout_host.traj",           # traj list | show
     "scout_host.plot",           # plot RUN_DIR
     "scout_host.params_cmd",     # params get | set
