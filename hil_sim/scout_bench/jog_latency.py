@@ -33,6 +33,9 @@ REPO = Path(__file__).resolve().parents[2]
 PRESS_SPACING_S = 0.5
 SETTLED_S = 0.06            # pulses unchanged this long before a press: it is counted
 DIRECTIONS = ("x+", "z+", "x-", "z-")
+PULSE_JITTER_S = 0.4e-6     # a pulse counts as changed when its width moved more than this:
+                            # the pin edges jitter by up to ~5 CPU cycles (0.3 us) with the
+                            # interrupts in front of them; a command moves it by 0.5 us ticks
 
 
 PHASE_STEP_S = 0.0137       # spreads the presses over the servos' 20 ms frame
@@ -45,10 +48,11 @@ def press_script(presses: int, first_s: float = 1.0, spacing: float = PRESS_SPAC
             for k in range(presses)]
 
 
-def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0, tail_s: float = 1.0,
+def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0,
+            speed_mm_s: float = 40.0, tail_s: float = 1.0,
             bridge=None, record: bool = True, link_loss_s: float = 0.0) -> dict:
     """The jog loop with scripted keys on the simulated robot. Returns the sent points, the
-    pulse changes (sim time of the rising edge, channel), the refusals, the last telemetry,
+    pulse changes (sim time of the rising edge, channel; beyond the edges' jitter), the refusals, the last telemetry,
     and, with link_loss_s, the state after the host went silent that long."""
     from scout_host.plan import resolve_arms
     robot = robot_of()
@@ -59,12 +63,17 @@ def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0, tail_
     f_cpu = sim.bridge.f_cpu
     changes, last = [], [None] * 6
 
+    jitter = f_cpu * PULSE_JITTER_S
+
     def on_reply(s, r):
         for c, sv in enumerate(r.servos):
             if sv.n_new and sv.width_cycles:
-                if last[c] is not None and sv.width_cycles != last[c]:
+                w = sv.width_cycles
+                if last[c] is None:
+                    last[c] = w
+                elif abs(w - last[c]) > jitter:
                     changes.append((sv.last_rise / f_cpu, c))
-                last[c] = sv.width_cycles
+                    last[c] = w
     sim.on_reply = on_reply
     link = Link(run.stream, nonce=0)
     log = Recorder(link)
@@ -77,7 +86,8 @@ def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0, tail_
         tel = next(t.msg for t in reversed(log.telemetry))
         q_now = np.asarray(tel.q, dtype=float).reshape(len(robot.arms), robot.n) * Q_UNIT
         sent = []
-        loop = JogLoop(link, robot, q_now, active, keys, step_mm=step_mm, say=said.append,
+        loop = JogLoop(link, robot, q_now, active, keys, step_mm=step_mm, speed_mm_s=speed_mm_s,
+                       say=said.append,
                        on_point=lambda now, p: sent.append((now, p)), stream_id=31)
         loop.start()
         t_keys = link.now()
