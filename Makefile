@@ -50,6 +50,7 @@ bench: setup $(BENCH_TARGETS)
 	$(MAKE) hil-bridge
 	$(PY) -m scout_bench.law_bench --out $(BUILD)/bench
 	$(PY) -m scout_bench.streaming --out $(BUILD)/bench
+	$(PY) -m scout_bench.jog_latency --out $(BUILD)/bench
 	$(PY) -m scout_bench.hil
 	$(PY) -m pytest -q -m bench -p no:cacheprovider -o addopts="" || test $$? -eq 5
 

@@ -49,11 +49,12 @@ def press_script(presses: int, first_s: float = 1.0, spacing: float = PRESS_SPAC
 
 
 def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0,
-            speed_mm_s: float = 40.0, tail_s: float = 1.0,
+            speed_mm_s: float = 40.0, tail_s: float = 1.0, sign_key: bytes | None = None,
             bridge=None, record: bool = True, link_loss_s: float = 0.0) -> dict:
     """The jog loop with scripted keys on the simulated robot. Returns the sent points, the
     pulse changes (sim time of the rising edge, channel; beyond the edges' jitter), the refusals, the last telemetry,
-    and, with link_loss_s, the state after the host went silent that long."""
+    and, with link_loss_s, the state after the host went silent that long. sign_key: the
+    firmware is provisioned with it first and every frame the jog sends is signed."""
     from scout_host.plan import resolve_arms
     robot = robot_of()
     active = resolve_arms(robot, arms)
@@ -83,6 +84,9 @@ def run_jog(script, elf=None, *, arms: str = "both", step_mm: float = 2.0,
     try:
         link.connect(3.0)
         link.pump(0.3)
+        if sign_key is not None:
+            from .stream_run import provision
+            provision(link, sign_key, 400_000_000_000)
         tel = next(t.msg for t in reversed(log.telemetry))
         q_now = np.asarray(tel.q, dtype=float).reshape(len(robot.arms), robot.n) * Q_UNIT
         sent = []

@@ -95,3 +95,17 @@ def test_when_the_host_goes_silent_the_firmware_holds(res):
     assert tel and tel[-1].state == m.SCOUT_STATE_HOLD and tel[-1].flags & m.SCOUT_FLAG_HOLD_LINK
     assert res["changes_after_loss"] == []
     assert res["pulses_after_loss"] == res["pulses_before_silence"]
+
+
+def test_a_signed_jog_streams_its_setpoints(elf_200hz, bridge_exe):
+    script = [(0.2, "x+"), (0.3, "x+"), (0.6, "z-")]
+    r = run_jog(script, elf_200hz, arms="left", bridge=bridge_exe, tail_s=0.5, record=False,
+                sign_key=bytes(range(32)))
+    assert len(r["sent"]) == 3 and r["summary"]["taken"] == 4
+    assert r["refusals"] == [] and r["summary"]["resends"] == 0
+    robot = r["robot"]
+    want = ee(robot, 0, r["q_start"][0]) + [2 * STEP, 0, -STEP]
+    np.testing.assert_allclose(ee(robot, 0, q_of(r["sent"][-1][1])[0]), want, atol=1e-4)
+    # the right arm was not jogged: its channels are the measured pose in every point
+    for _, p in r["sent"]:
+        np.testing.assert_allclose(q_of(p)[1], r["q_start"][1], atol=1e-4)
