@@ -1,16 +1,16 @@
 // scout-bridge: an ATmega2560 ELF on libsimavr, advanced in simulated time in lockstep with a plant.
 // Protocol on stdin/stdout: hil_sim/PROTOCOL.md. Diagnostics go to stderr only.
 #include <errno.h>           // errno, EINTR
-#include <getopt.h>          // getopt_long
 #include <signal.h>          // sigaction
 #include <stdarg.h>          // va_list (simavr's logger)
 #include <stdio.h>           // fprintf
-#include <stdlib.h>          // strtod, strtoul, exit, calloc
+#include <stdlib.h>          // calloc
 #include <string.h>          // memcpy, strcmp
 #include <sys/stat.h>        // lstat, S_ISLNK
 #include <time.h>            // clock_gettime, clock_nanosleep
 #include <unistd.h>          // read, write, dup, dup2, symlink
 #include "bridge.h"          // bridge_t, pins_*, uart_*
+#include "options.h"         // bridge_opts_t, options_parse
 #include "wire.h"            // wire_*, put_* / get_*, now_s
 #include "resets.h"          // resets_install, resets_after, resets_inject
 #include "sim_avr.h"         // avr_make_mcu_by_name, avr_init, avr_run, avr_reset
@@ -18,30 +18,13 @@
 #include "sim_io.h"          // avr_io_getirq
 #include "avr_adc.h"         // AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0
 
-#define STOCK_BOOTLOADER "/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/" \
-	"stk500boot_v2_mega2560.hex"     // Debian's arduino-core-avr
-
 #define MAX_PEEK 8704u              // all of the ATmega2560's data space
 
 bridge_t B;
 
 static int proto_out = -1;
-static int io_timeout_ms = 60000;
-static int spin_us = 200;           // --spin-us: see wire.c
-static double pace = 0.0;           // 0: as fast as possible; 1: real time; 2: twice real time
-static int verbose = 0, want_stats = 0;
-static const char *pty_link = NULL;
-static const char *eeprom_file = NULL;
-static const char *flash_file = NULL;     // --flash: the stock board's flash, kept across runs
-// --profile FILE: simulated cycles per flash word address while awake (where the firmware's
-// awake time goes, which is what bounds the simulator's speed); written at exit
-static const char *profile_file = NULL;
-static uint64_t *profile, *profile_n;     // cycles, executions
-// simavr's run_cycle_limit: how many cycles avr_run_one may execute in one call (it stops
-// earlier at the next cycle timer, a pending interrupt or a change of core state, so a larger
-// limit changes no timing, only how often the per-call overhead is paid). simavr sets it to 1
-// at every reset; --profile needs 1 (one instruction per call, attributed to its address).
-static avr_cycle_count_t run_cycle_limit = 1000000;
+static bridge_opts_t O;
+static uint64_t *profile, *profile_n;     // --profile: cycles, executions
 static volatile sig_atomic_t stop_requested = 0;
 static avr_irq_t *adc_irq[N_ADC];
 static uint8_t payload[MAX_PAYLOAD];
@@ -56,7 +39,7 @@ static void on_signal(int sig) { (void)sig; stop_requested = 1; }
 static void bridge_logger(avr_t *avr, const int level, const char *fmt, va_list ap)
 {
 	(void)avr;
-	if (level > (verbose ? LOG_TRACE : LOG_ERROR))
+	if (level > (O.verbose ? LOG_TRACE : LOG_ERROR))
 		return;
 	if (++log_count == 200)
 		fprintf(stderr, "scout-bridge: further simavr messages suppressed\n");
@@ -116,7 +99,7 @@ static void run_until(avr_cycle_count_t target)
 		} else
 			avr_run(avr);
 		if (B.reset_seen) {
-			resets_after(run_cycle_limit);     // the reset emptied the cycle-timer pool
+			resets_after(O.run_cycle_limit);     // the reset emptied the cycle-timer pool
 			if (avr->cycle < target)
 				avr_cycle_timer_register(avr, target - avr->cycle, tick_end_timer, NULL);
 		}
@@ -212,7 +195,7 @@ static void pace_to_wall(void)
 		return;
 	}
 	double sim = (double)(B.avr->cycle - c0) / (double)B.avr->frequency;
-	double target = t0 + sim / pace;
+	double target = t0 + sim / O.pace;
 	if (target < now - 0.2) {
 		t0 += now - 0.2 - target;
 		return;
@@ -264,7 +247,7 @@ static int do_tick(size_t len, avr_cycle_count_t *nominal)
 	pins_tick_begin(&B);
 	B.n_reset_ev = 0;
 	if (board_port_opened(&B) > 0)     // a client opened the pty: the DTR auto-reset, now
-		resets_inject(run_cycle_limit, INJECT_PORT_OPEN);
+		resets_inject(O.run_cycle_limit, INJECT_PORT_OPEN);
 	for (int i = 0; i < N_ADC; i++) {
 		uint16_t mv = get_u16(payload + 8 + 2 * i);
 		avr_raise_irq(adc_irq[i], mv > 5000 ? 5000 : mv);
@@ -278,7 +261,7 @@ static int do_tick(size_t len, avr_cycle_count_t *nominal)
 	*nominal = start + cycles;
 	if (reset_at != NO_RESET) {
 		run_until(start + reset_at);
-		resets_inject(run_cycle_limit, reset_kind);
+		resets_inject(O.run_cycle_limit, reset_kind);
 		uart_feed(&B);
 	}
 	run_until(*nominal);
@@ -308,7 +291,7 @@ static int do_peek(size_t len)
 static int profile_write(avr_t *avr)
 {
 	char tmp[4096];
-	snprintf(tmp, sizeof tmp, "%s.tmp", profile_file);
+	snprintf(tmp, sizeof tmp, "%s.tmp", O.profile_file);
 	FILE *f = fopen(tmp, "w");
 	if (!f)
 		return -1;
@@ -317,64 +300,10 @@ static int profile_write(avr_t *avr)
 		if (profile_n[w])
 			fprintf(f, "%06x %llu %llu\n", (unsigned)(2 * w), (unsigned long long)profile[w],
 				(unsigned long long)profile_n[w]);
-	if (fclose(f) != 0 || rename(tmp, profile_file) != 0) {
+	if (fclose(f) != 0 || rename(tmp, O.profile_file) != 0) {
 		unlink(tmp);
 		return -1;
 	}
-	return 0;
-}
-
-static void usage(FILE *f)
-{
-	fprintf(f,
-		"usage: scout-bridge [options] FIRMWARE.elf\n"
-		"       scout-bridge --board stock --flash FILE [options]\n"
-		"Runs the ELF on a simulated ATmega2560 in lockstep with a plant on stdin/stdout\n"
-		"(binary protocol: hil_sim/PROTOCOL.md). UART0 is a pseudo-terminal unless --uart stream.\n"
-		"  --board direct|stock   direct (default): the ELF is the flash, reset starts it;\n"
-		"                         stock: a Mega 2560 as shipped: fuses FF/D8/FD, the stk500v2\n"
-		"                         bootloader runs at every reset, the flash is FILE\n"
-		"  --flash FILE           stock: the flash, loaded when FILE exists (else erased below the\n"
-		"                         bootloader), written back at exit\n"
-		"  --bootloader HEX       stock: the bootloader of an erased flash (default Debian's\n"
-		"                         " STOCK_BOOTLOADER ")\n"
-		"  --fuses LO,HI,EXT      stock: fuse bytes in hex (default FF,D8,FD)\n"
-		"  --auto-reset on|off    reset when a client opens the pty, as the Mega's DTR circuit does\n"
-		"                         (default: on with --board stock, off otherwise)\n"
-		"  --uart pty|stream      UART0 on a pty (default) or carried in the TICK messages\n"
-		"  --pace X               run at X times real time (1 = real time); default 0 = flat out\n"
-		"  --servo-pins LIST      6 pins, default H3,H4,H5,L3,L4,L5 (left j1..3, right j1..3)\n"
-		"  --marker-pins LIST     up to 8 pins whose edges are stamped, default A0,A1\n"
-		"  --led-pin PIN          default B7 (Mega D13)\n"
-		"  --attach-window-us N   a servo is attached while its last pulse ended < N us ago (30000)\n"
-		"  --hold-rx              keep host bytes while the receiver is off (default: drop them)\n"
-		"  --pty-link PATH        also make PATH a symlink to the pty slave\n"
-		"  --eeprom FILE          load the EEPROM from FILE (if it exists), save it there at exit\n"
-		"  --io-timeout-ms N      give up after N ms without plant traffic (60000)\n"
-		"  --mmcu NAME --freq HZ  core and clock when the ELF has no .mmcu section\n"
-		"  --stats                print speed figures to stderr at exit\n"
-		"  --profile FILE         write simulated cycles per instruction address (awake) to FILE\n"
-		"  --run-cycle-limit N    cycles simavr may run per call (default 1000000; 1 = one\n"
-		"                         instruction per call, simavr's own default; same timing)\n"
-		"  --spin-us N            poll this long for the plant's next message before sleeping\n"
-		"                         (default 200; 0: sleep at once; wall time only)\n"
-		"  -v                     simavr trace messages to stderr\n"
-		"example: scout-bridge --uart stream --stats build/firmware/scout.elf\n");
-}
-
-static int parse_pin_list(const char *s, pin_t *out, int max, int *count)
-{
-	char buf[128];
-	if (strlen(s) >= sizeof buf)
-		return -1;
-	strcpy(buf, s);
-	int n = 0;
-	for (char *tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
-		if (n >= max || pin_parse(tok, &out[n]) < 0)
-			return -1;
-		n++;
-	}
-	*count = n;
 	return 0;
 }
 
@@ -383,124 +312,11 @@ int main(int argc, char **argv)
 	// the protocol owns the original stdout; anything simavr prints lands on stderr
 	proto_out = dup(1);
 	dup2(2, 1);
-	const char *mmcu = "atmega2560";
-	uint32_t freq = 16000000;
-	uint32_t attach_us = 30000;
-	const char *servo_pins = "H3,H4,H5,L3,L4,L5", *marker_pins = "A0,A1", *led_pin = "B7";
-	const char *uart = "pty";
-	const char *board = "direct", *bootloader = STOCK_BOOTLOADER, *fuses = NULL, *auto_reset = NULL;
-	enum { O_BOARD = 200, O_FLASH, O_BOOTLOADER, O_FUSES, O_AUTO_RESET, O_UART = 256, O_PACE, O_SERVO, O_MARKER, O_LED, O_ATTACH, O_HOLD, O_LINK, O_TIMEOUT,
-		O_MMCU, O_FREQ, O_STATS, O_EEPROM, O_PROFILE, O_RUN_LIMIT, O_SPIN };
-	static const struct option opts[] = {
-		{ "uart", 1, 0, O_UART }, { "pace", 1, 0, O_PACE }, { "servo-pins", 1, 0, O_SERVO },
-		{ "marker-pins", 1, 0, O_MARKER }, { "led-pin", 1, 0, O_LED },
-		{ "attach-window-us", 1, 0, O_ATTACH }, { "hold-rx", 0, 0, O_HOLD },
-		{ "pty-link", 1, 0, O_LINK }, { "io-timeout-ms", 1, 0, O_TIMEOUT },
-		{ "mmcu", 1, 0, O_MMCU }, { "freq", 1, 0, O_FREQ }, { "stats", 0, 0, O_STATS },
-		{ "eeprom", 1, 0, O_EEPROM }, { "profile", 1, 0, O_PROFILE },
-		{ "run-cycle-limit", 1, 0, O_RUN_LIMIT }, { "spin-us", 1, 0, O_SPIN },
-		{ "board", 1, 0, O_BOARD }, { "flash", 1, 0, O_FLASH }, { "bootloader", 1, 0, O_BOOTLOADER },
-		{ "fuses", 1, 0, O_FUSES }, { "auto-reset", 1, 0, O_AUTO_RESET },
-		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 } };
-	int c;
-	while ((c = getopt_long(argc, argv, "hv", opts, NULL)) != -1) {
-		switch (c) {
-		case O_BOARD: board = optarg; break;
-		case O_FLASH: flash_file = optarg; break;
-		case O_BOOTLOADER: bootloader = optarg; break;
-		case O_FUSES: fuses = optarg; break;
-		case O_AUTO_RESET: auto_reset = optarg; break;
-		case O_UART: uart = optarg; break;
-		case O_PACE: pace = strtod(optarg, NULL); break;
-		case O_SERVO: servo_pins = optarg; break;
-		case O_MARKER: marker_pins = optarg; break;
-		case O_LED: led_pin = optarg; break;
-		case O_ATTACH: attach_us = (uint32_t)strtoul(optarg, NULL, 10); break;
-		case O_HOLD: B.hold_rx_while_disabled = 1; break;
-		case O_LINK: pty_link = optarg; break;
-		case O_TIMEOUT: io_timeout_ms = (int)strtol(optarg, NULL, 10); break;
-		case O_MMCU: mmcu = optarg; break;
-		case O_FREQ: freq = (uint32_t)strtoul(optarg, NULL, 10); break;
-		case O_STATS: want_stats = 1; break;
-		case O_EEPROM: eeprom_file = optarg; break;
-		case O_PROFILE: profile_file = optarg; break;
-		case O_RUN_LIMIT: run_cycle_limit = strtoull(optarg, NULL, 10); break;
-		case O_SPIN: spin_us = (int)strtol(optarg, NULL, 10); break;
-		case 'v': verbose = 1; break;
-		case 'h': usage(stdout); return 0;
-		default: usage(stderr); return 2;
-		}
-	}
-	if (strcmp(board, "direct") && strcmp(board, "stock")) {
-		fprintf(stderr, "scout-bridge: --board must be direct or stock\n");
-		return 2;
-	}
-	B.board_stock = !strcmp(board, "stock");
-	if (B.board_stock ? optind != argc : optind != argc - 1) {
-		if (B.board_stock)
-			fprintf(stderr, "scout-bridge: --board stock runs what its flash holds: no ELF "
-				"(program it through the bootloader: make flash PORT=...)\n");
-		usage(stderr);
-		return 2;
-	}
-	if (B.board_stock && !flash_file) {
-		fprintf(stderr, "scout-bridge: --board stock needs --flash FILE (the board's flash)\n");
-		return 2;
-	}
-	if (!B.board_stock && (flash_file || fuses)) {
-		fprintf(stderr, "scout-bridge: --flash and --fuses need --board stock\n");
-		return 2;
-	}
-	memcpy(B.fuses, BOARD_SHIPPED_FUSES, sizeof B.fuses);
-	if (fuses) {
-		unsigned lo, hi, ext;
-		char end;
-		if (sscanf(fuses, "%x,%x,%x%c", &lo, &hi, &ext, &end) != 3 || lo > 255 || hi > 255 || ext > 255) {
-			fprintf(stderr, "scout-bridge: --fuses wants three hex bytes, e.g. FF,D8,FD\n");
-			return 2;
-		}
-		B.fuses[0] = (uint8_t)lo;
-		B.fuses[1] = (uint8_t)hi;
-		B.fuses[2] = (uint8_t)ext;
-		if (board_startup_cycles(B.fuses[0], 16000000, 1) < 0) {
-			fprintf(stderr, "scout-bridge: low fuse %02X: only the crystal oscillator clock "
-				"sources (CKSEL 1000..1111) are modelled\n", lo);
-			return 2;
-		}
-	}
-	if (auto_reset && strcmp(auto_reset, "on") && strcmp(auto_reset, "off")) {
-		fprintf(stderr, "scout-bridge: --auto-reset must be on or off\n");
-		return 2;
-	}
-	int want_auto_reset = auto_reset ? !strcmp(auto_reset, "on") : B.board_stock;
-	const char *elf = B.board_stock ? NULL : argv[optind];
-	int n_servo = 0;
-	if (strcmp(uart, "pty") && strcmp(uart, "stream")) {
-		fprintf(stderr, "scout-bridge: --uart must be pty or stream\n");
-		return 2;
-	}
-	B.uart_mode = strcmp(uart, "stream") ? UART_PTY : UART_STREAM;
-	if (auto_reset && want_auto_reset && B.uart_mode != UART_PTY) {
-		fprintf(stderr, "scout-bridge: --auto-reset on needs --uart pty (in stream mode a TICK "
-			"injects the port-open reset)\n");
-		return 2;
-	}
-	if (parse_pin_list(servo_pins, B.servo_pin, N_SERVO, &n_servo) < 0 || n_servo != N_SERVO ||
-			parse_pin_list(marker_pins, B.marker_pin, MAX_MARKERS, &B.n_markers) < 0 ||
-			pin_parse(led_pin, &B.led_pin) < 0) {
-		fprintf(stderr, "scout-bridge: bad pin list (want e.g. --servo-pins H3,H4,H5,L3,L4,L5)\n");
-		return 2;
-	}
-	if (profile_file)
-		run_cycle_limit = 1;
-	if (pace < 0 || io_timeout_ms <= 0 || attach_us == 0 || attach_us > 10000000 ||
-			run_cycle_limit == 0 || spin_us < 0 || spin_us > 1000000) {
-		fprintf(stderr, "scout-bridge: bad --pace, --io-timeout-ms, --attach-window-us, "
-			"--run-cycle-limit or --spin-us\n");
-		return 2;
-	}
-	wire_setup(0, proto_out, io_timeout_ms, spin_us, &stop_requested);
-	wire_spin(pace == 0.0);
+	int opt = options_parse(argc, argv, &O, &B);
+	if (opt != 0)
+		return opt > 0 ? 0 : 2;
+	wire_setup(0, proto_out, O.io_timeout_ms, O.spin_us, &stop_requested);
+	wire_spin(O.pace == 0.0);
 
 	struct sigaction sa = { 0 };
 	sa.sa_handler = on_signal;
@@ -511,17 +327,17 @@ int main(int argc, char **argv)
 
 	elf_firmware_t fw;
 	memset(&fw, 0, sizeof fw);
-	if (elf && (elf_read_firmware(elf, &fw) != 0 || fw.flashsize == 0)) {
-		fprintf(stderr, "scout-bridge: cannot read firmware %s\n", elf);
+	if (O.elf && (elf_read_firmware(O.elf, &fw) != 0 || fw.flashsize == 0)) {
+		fprintf(stderr, "scout-bridge: cannot read firmware %s\n", O.elf);
 		return 1;
 	}
-	if (fw.mmcu[0] && strcmp(fw.mmcu, mmcu)) {
-		fprintf(stderr, "scout-bridge: the ELF is built for %s, not %s\n", fw.mmcu, mmcu);
+	if (fw.mmcu[0] && strcmp(fw.mmcu, O.mmcu)) {
+		fprintf(stderr, "scout-bridge: the ELF is built for %s, not %s\n", fw.mmcu, O.mmcu);
 		return 1;
 	}
-	snprintf(fw.mmcu, sizeof fw.mmcu, "%s", mmcu);
+	snprintf(fw.mmcu, sizeof fw.mmcu, "%s", O.mmcu);
 	if (!fw.frequency)
-		fw.frequency = freq;        // a bare ELF carries no clock (gotcha 3)
+		fw.frequency = O.freq;        // a bare ELF carries no clock (gotcha 3)
 	avr_t *avr = avr_make_mcu_by_name(fw.mmcu);
 	if (!avr) {
 		fprintf(stderr, "scout-bridge: simavr has no core %s\n", fw.mmcu);
@@ -530,13 +346,13 @@ int main(int argc, char **argv)
 	B.avr = avr;
 	B.port_watch = -1;
 	avr_init(avr);
-	if (elf)
+	if (O.elf)
 		avr_load_firmware(avr, &fw);
 	else {
 		avr->frequency = fw.frequency;
 		memcpy(avr->fuse, B.fuses, sizeof B.fuses);
 		avr->lockbits = 0x0F;      // as Arduino burns it: SPM may not write the boot section
-		if (board_load_flash(&B, flash_file, bootloader) < 0)
+		if (board_load_flash(&B, O.flash_file, O.bootloader) < 0)
 			return 1;
 		avr->reset_pc = board_reset_vector(B.fuses[1]);
 		avr->pc = avr->reset_pc;
@@ -547,19 +363,19 @@ int main(int argc, char **argv)
 	if (!fw.vcc) avr->vcc = 5000;
 	if (!fw.avcc) avr->avcc = 5000;   // AVcc reference: mV * 1023 / 5000 reads back exactly
 	if (!fw.aref) avr->aref = 5000;
-	if (eeprom_file && board_load_eeprom(avr, eeprom_file) < 0) {
-		fprintf(stderr, "scout-bridge: cannot load EEPROM from %s\n", eeprom_file);
+	if (O.eeprom_file && board_load_eeprom(avr, O.eeprom_file) < 0) {
+		fprintf(stderr, "scout-bridge: cannot load EEPROM from %s\n", O.eeprom_file);
 		return 1;
 	}
 	avr->sleep = bridge_sleep;
-	if (profile_file && (!(profile = calloc(avr->flashend / 2 + 1, sizeof *profile)) ||
+	if (O.profile_file && (!(profile = calloc(avr->flashend / 2 + 1, sizeof *profile)) ||
 			!(profile_n = calloc(avr->flashend / 2 + 1, sizeof *profile_n)))) {
 		fprintf(stderr, "scout-bridge: no memory for --profile\n");
 		return 1;
 	}
 	resets_install(avr);
-	avr->run_cycle_limit = run_cycle_limit;
-	B.attach_window_cycles = (uint32_t)((uint64_t)attach_us * avr->frequency / 1000000u);
+	avr->run_cycle_limit = O.run_cycle_limit;
+	B.attach_window_cycles = (uint32_t)((uint64_t)O.attach_us * avr->frequency / 1000000u);
 	for (int i = 0; i < N_ADC; i++)
 		adc_irq[i] = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + i);
 	if (pins_attach(&B) < 0 || uart_attach(&B) < 0)
@@ -569,16 +385,16 @@ int main(int argc, char **argv)
 		if (uart_open_pty(&B) < 0)
 			return 1;
 		fprintf(stderr, "scout-bridge: UART0 on %s\n", B.pty_name);
-		if (want_auto_reset && board_watch_port(&B) < 0)
+		if (O.auto_reset && board_watch_port(&B) < 0)
 			return 1;
-		if (pty_link) {
+		if (O.pty_link) {
 			struct stat sb;
-			if (lstat(pty_link, &sb) == 0 && S_ISLNK(sb.st_mode))
-				unlink(pty_link);     // a stale link of an earlier run; never a real file
-			if (symlink(B.pty_name, pty_link) < 0)
-				fprintf(stderr, "scout-bridge: cannot link %s: %s\n", pty_link, strerror(errno));
+			if (lstat(O.pty_link, &sb) == 0 && S_ISLNK(sb.st_mode))
+				unlink(O.pty_link);     // a stale link of an earlier run; never a real file
+			if (symlink(B.pty_name, O.pty_link) < 0)
+				fprintf(stderr, "scout-bridge: cannot link %s: %s\n", O.pty_link, strerror(errno));
 			else
-				fprintf(stderr, "scout-bridge: %s -> %s\n", pty_link, B.pty_name);
+				fprintf(stderr, "scout-bridge: %s -> %s\n", O.pty_link, B.pty_name);
 		}
 	}
 	if (send_hello() < 0)
@@ -601,7 +417,7 @@ int main(int argc, char **argv)
 			if (do_tick(len, &nominal) < 0) { rc = 1; break; }
 			st.ticks++;
 			st.sim += now_s() - ts;
-			if (pace > 0)
+			if (O.pace > 0)
 				pace_to_wall();
 		} else if (hdr[0] == MSG_PEEK) {
 			if (do_peek(len) < 0) { rc = 1; break; }
@@ -612,9 +428,9 @@ int main(int argc, char **argv)
 				rc = 1;
 				break;
 			}
-			pace = x;
+			O.pace = x;
 			pace_started = 0;
-			wire_spin(pace == 0.0);
+			wire_spin(O.pace == 0.0);
 		} else if (hdr[0] == MSG_QUIT) {
 			put_u64(wire_out(), avr->cycle);
 			wire_send(MSG_BYE, 8);
@@ -625,21 +441,21 @@ int main(int argc, char **argv)
 			break;
 		}
 	}
-	if (flash_file && board_save_flash(&B, flash_file) < 0) {
-		fprintf(stderr, "scout-bridge: cannot save the flash to %s: %s\n", flash_file, strerror(errno));
+	if (O.flash_file && board_save_flash(&B, O.flash_file) < 0) {
+		fprintf(stderr, "scout-bridge: cannot save the flash to %s: %s\n", O.flash_file, strerror(errno));
 		rc = 1;
 	}
-	if (eeprom_file && board_save_eeprom(avr, eeprom_file) < 0) {
-		fprintf(stderr, "scout-bridge: cannot save EEPROM to %s\n", eeprom_file);
+	if (O.eeprom_file && board_save_eeprom(avr, O.eeprom_file) < 0) {
+		fprintf(stderr, "scout-bridge: cannot save EEPROM to %s\n", O.eeprom_file);
 		rc = 1;
 	}
 	if (profile && profile_write(avr) < 0) {
-		fprintf(stderr, "scout-bridge: cannot write profile %s: %s\n", profile_file, strerror(errno));
+		fprintf(stderr, "scout-bridge: cannot write profile %s: %s\n", O.profile_file, strerror(errno));
 		rc = 1;
 	}
 	st.wall = now_s() - t0;
 	st.cycles = avr->cycle - c0;
-	if (want_stats) {
+	if (O.want_stats) {
 		double simsec = (double)st.cycles / avr->frequency;
 		fprintf(stderr,
 			"scout-bridge: %llu ticks, %.3f s simulated in %.3f s wall: %.1fx real time\n"
@@ -654,11 +470,11 @@ int main(int argc, char **argv)
 			(unsigned long long)awake, (unsigned long long)st.cycles,
 			st.sim > 0 ? awake / st.sim / 1e6 : 0.0);
 	}
-	if (pty_link && B.uart_mode == UART_PTY) {
+	if (O.pty_link && B.uart_mode == UART_PTY) {
 		char target[sizeof B.pty_name];
-		ssize_t n = readlink(pty_link, target, sizeof target - 1);
+		ssize_t n = readlink(O.pty_link, target, sizeof target - 1);
 		if (n > 0 && (target[n] = 0, !strcmp(target, B.pty_name)))
-			unlink(pty_link);
+			unlink(O.pty_link);
 	}
 	return rc;
 }
