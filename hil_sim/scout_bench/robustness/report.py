@@ -77,7 +77,7 @@ def resets_row(r: dict) -> dict:
         f"largest step in normal motion {r['normal_pulse_step_us_max']} us); runs lost to the reset {r['interrupted_by_reset']} "
         f"(re-uploaded; moves back to start {r['approaches']})",
         ok, f"longest interval without a pulse across a reset: {max(gaps) if gaps else None} ms "
-            "(issue 4 works on the gap after a warm reset)")
+            "(each reset kind's own cost: the table \"What each reset costs\")")
 
 
 def reset_cost_row(r: dict) -> dict:
@@ -138,7 +138,7 @@ def signing_row(s: dict) -> dict:
 
 
 def table_rows(res: dict) -> list:
-    """The rows of the sections present, in the issue's order (faults: one row per rate)."""
+    """The rows of the sections present, in the report's order (faults: one row per rate)."""
     makers = [("fuzz", fuzz_row), ("signing", signing_row), ("garbage", garbage_row),
               ("faults", fault_rows), ("resets", resets_row), ("reset_cost", reset_cost_row),
               ("long", long_row),
