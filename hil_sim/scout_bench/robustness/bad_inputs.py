@@ -7,7 +7,7 @@ and, for the offline cases, that no simulator was started (nothing sent). The ro
 (`needs_robot`) run against a simulator given with --port; what they must leave untouched is the
 firmware's parameter table (read back after the refusal).
 
-Robot descriptions are catalogued by tests/codegen/test_robot_loader.py (every defect class of
+Robot descriptions are catalogued by tests/model/test_robot_loader.py (every defect class of
 the loader); here are the ones a user reaches through scout-host.
 """
 from __future__ import annotations
