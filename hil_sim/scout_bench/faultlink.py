@@ -22,6 +22,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from scout_host.link.port import PortOver
+
 KINDS = ("drop", "corrupt", "duplicate", "reorder", "delay")
 
 
@@ -123,19 +125,15 @@ class FaultInjector:
         return self._queue[0][0] if self._queue else None
 
 
-class FaultyPort:
+class FaultyPort(PortOver):
     """A port of scout_host.link (now / recv / write) through two injectors, over a port on
     simulated time (a SimSerial): deterministic, the injectors' clock is the port's. recv()
     moves the port on one tick at a time, so that bytes a fault delayed come out when due."""
 
     def __init__(self, port, up: FaultSpec, down: FaultSpec):
-        self.port = port
-        self.name = f"{getattr(port, 'name', 'port')} through faults"
+        super().__init__(port, "through faults")
         self.up = FaultInjector(up)
         self.down = FaultInjector(down)
-
-    def now(self) -> float:
-        return self.port.now()
 
     def write(self, data: bytes) -> None:
         self.up.push(bytes(data), self.now())
@@ -154,12 +152,6 @@ class FaultyPort:
             out = self.down.pop_due(self.now())
             if out or self.now() >= end:
                 return out
-
-    def reset_input_buffer(self) -> None:
-        self.port.reset_input_buffer()
-
-    def close(self) -> None:
-        self.port.close()
 
     def counts(self) -> dict:
         return {"up": dict(self.up.counts), "down": dict(self.down.counts)}

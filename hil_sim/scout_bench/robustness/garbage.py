@@ -11,19 +11,19 @@ from __future__ import annotations
 import numpy as np
 
 from scout_host.link import Link, Recorder
+from scout_host.link.port import PortOver
 from .soak import Soak
 
 WIRE_BYTES_PER_S = 115200 / 11      # simavr's UART: 11 bit times per 8N1 byte
 
 
-class GarbagePort:
+class GarbagePort(PortOver):
     """A port of scout_host.link over a port on simulated time; recv() moves it on one tick at
     a time, with the garbage due before each."""
 
     def __init__(self, port, *, rate: float, flip: float = 0.25, seed: int = 0,
                  total: int | None = None):
-        self.port = port
-        self.name = f"{getattr(port, 'name', 'port')} with garbage"
+        super().__init__(port, "with garbage")
         self.rate = float(rate)
         self.flip = float(flip)
         self.total = total                # stop after this many random bytes (None: never)
@@ -33,9 +33,6 @@ class GarbagePort:
         self.flipped_by_type: dict[int, int] = {}
         self._due = 0.0
         self._t_last = None
-
-    def now(self) -> float:
-        return self.port.now()
 
     def write(self, data: bytes) -> None:
         data = bytes(data)
@@ -70,12 +67,6 @@ class GarbagePort:
             data = self.port.recv(0.0)
             if data or self.now() >= end:
                 return data
-
-    def reset_input_buffer(self) -> None:
-        self.port.reset_input_buffer()
-
-    def close(self) -> None:
-        self.port.close()
 
     @property
     def finished(self) -> bool:

@@ -91,6 +91,24 @@ class SerialPort:
         self._ser.close()
 
 
+class PortOver:
+    """A port over another port, on its clock: the base of ports that change what passes (the
+    benches' fault injection and garbage), which give write() and recv()."""
+
+    def __init__(self, port, what: str):
+        self.port = port
+        self.name = f"{getattr(port, 'name', 'port')} {what}"
+
+    def now(self) -> float:
+        return self.port.now()
+
+    def reset_input_buffer(self) -> None:
+        self.port.reset_input_buffer()
+
+    def close(self) -> None:
+        self.port.close()
+
+
 def _open_serial(port: str, baud: int):
     import serial
     try:
