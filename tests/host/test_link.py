@@ -69,8 +69,9 @@ def test_command_is_resent_until_acknowledged():
     assert [x.nonce for _, x in sent] == [1, 1, 1] and ack.nonce == 1 and ack.command == CMD_ATTACH
     assert [round(b[0] - a[0], 3) for a, b in zip(sent, sent[1:])] == [0.5, 0.5]
     assert link.stats.retries == 2
-    assert link.stats.rtt[-1] == pytest.approx(fw.latency, abs=0.0015)
+    assert link.stats.rtt == []           # Karn's rule: the ack of a resent command is not timed
     assert link.command(CMD_ATTACH).nonce == 2            # each command a new nonce
+    assert link.stats.rtt == [pytest.approx(fw.latency, abs=0.0015)]   # sent once: timed
 
 
 def test_command_without_answer_gives_up_after_its_tries():

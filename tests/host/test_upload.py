@@ -115,9 +115,24 @@ def test_no_answer_at_all_gives_up_after_the_budget():
     fw, link = connected()
     fw.drop_rx = of_type("SCOUT_TRAJ_COUNT")
     t0 = fw.t
-    with pytest.raises(LinkLost, match=r"no answer to COUNT after 6 tries in 3 s"):
+    with pytest.raises(LinkLost, match=r"no answer to COUNT after 6 tries in 3 s; link quality "
+                       r"measured: 0 of 6 messages sent answered \(0 %\)"):
         upload(link, Waypoints(items(3)), traj_id=7)
     assert fw.t - t0 == pytest.approx(3.0, abs=0.01)         # 6 waits of 0.5 s on its clock
+
+
+def test_round_trips_are_timed_only_from_messages_sent_once():
+    """Karn's rule. Item 1 is lost before three round trips are timed, so the host would wait
+    500 ms: the firmware's own re-request comes first, 250 ms after it asked. That re-request
+    answers nothing the host sent, and the request for item 2 may answer either copy of item 1:
+    neither is timed. Timed: COUNT, items 0, 2, 3, 4, 5 (the last one by the ACK)."""
+    fw, link = connected(latency=0.004)
+    fw.drop_rx = first(1, lambda x: x.get_type() == "SCOUT_TRAJ_ITEM" and x.seq == 1)
+    res = upload(link, Waypoints(items(6)), traj_id=8)
+    ones = [t for t, x in sends(fw) if x.seq == 1]
+    assert len(ones) == 2 and ones[1] - ones[0] == pytest.approx(0.25, abs=0.002)
+    assert res.crc == crc_of(items(6))
+    assert link.stats.rtt == [pytest.approx(fw.latency, abs=0.0015)] * 6
 
 
 def test_a_refused_item_names_its_waypoint_and_channel():

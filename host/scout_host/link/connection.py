@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from . import dialect
 from .bootloader import LEAVE
 from .errors import LinkError, LinkLost
+from .framing import Framer
 from .port import SerialPort
 
 HOST_SYSID = 255                 # a ground station's system id
@@ -41,7 +42,8 @@ class LinkStats:
     rx_frames: int = 0
     tx_frames: int = 0
     rx_bytes: int = 0
-    invalid_frames: int = 0          # bad CRC, bad prefix, bad length (pymavlink's bad_data)
+    invalid_frames: int = 0          # bad CRC, bad prefix, bad length (pymavlink's bad_data;
+                                     # the re-scan of a rejected frame's bytes adds none)
     invalid_at_connect: int = 0      # the same before the firmware was identified (stale bytes
                                      # from before the port was opened: not link errors)
     unknown_frames: int = 0          # valid frame, message id not in our dialect
@@ -108,7 +110,7 @@ class Link:
         self.port = SerialPort(port, baud) if isinstance(port, (str, os.PathLike)) else port
         self.last_rx = self.opened_at = self.port.now()
         self.mav = self.mavlink.MAVLink(self._Writer(self), HOST_SYSID, HOST_COMPID)
-        self.mav.robust_parsing = True
+        self.framer = Framer(self.mav, self.mavlink)   # pymavlink's parser, resynchronised
         self.signing = sign_key is not None    # every frame we send signed (section 9)
         if sign_key is not None:
             from .signing import enable
@@ -195,7 +197,7 @@ class Link:
         self._rx_gaps.append(t - self.last_rx)
         self.last_rx = t
         out = []
-        for msg in self.mav.parse_buffer(data) or []:
+        for msg in self.framer.feed(data):
             t = msg.get_type()
             if t == "BAD_DATA":
                 self.stats.invalid_frames += 1
@@ -318,7 +320,8 @@ class Link:
             ack = self.wait_for(lambda a: a.get_type() == "SCOUT_COMMAND_ACK" and a.command == cmd
                                 and a.nonce == nonce, timeout)
             if ack is not None:
-                self.stats.rtt.append(self.now() - t0)
+                if not attempt:    # Karn's rule: an answer after a resend may be to either copy
+                    self.stats.rtt.append(self.now() - t0)
                 return ack
         raise LinkLost(f"no acknowledgement of {command_name(m, cmd)} after {retries + 1} tries "
                        f"({timeout:g} s each)")

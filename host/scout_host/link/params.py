@@ -41,7 +41,8 @@ def _ask(link, msg, name: str, timeout: float, retries: int):
         link.send(msg)
         v = link.wait_for(lambda x: x.get_type() == "PARAM_VALUE" and _name(x) == name, timeout)
         if v is not None:
-            link.stats.rtt.append(link.now() - t0)
+            if not attempt:        # Karn's rule: an answer after a resend may be to either copy
+                link.stats.rtt.append(link.now() - t0)
             return float(v.param_value)
     raise ParamError(f"parameter {name}: no answer after {retries + 1} tries: no such parameter "
                      "(list them with `scout-host params get`)")

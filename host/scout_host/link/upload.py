@@ -8,9 +8,13 @@ from COUNT, up to MAX_RESTARTS times in all.
 
 How long to wait before a resend: a few of this link's own round trips (the median of the last
 RTT_SAMPLES), between MIN_ITEM_TIMEOUT_S and ITEM_TIMEOUT_S, so a lost frame costs tens of
-milliseconds, not half a second; how long to keep resending one message: ITEM_BUDGET_S on the
+milliseconds, not half a second. Round trips are timed by Karn's rule: only exchanges whose
+message went once and got the answer it asks for (a resent one's answer may be to either copy,
+and the firmware's own re-request of an item, 250 ms after it asked, answers nothing we sent:
+timed, they made the median a re-request period and the resends as slow). How long to keep resending one message: ITEM_BUDGET_S on the
 link's clock, whatever the number of tries (on a link that loses most frames, patience is what
-carries an upload through).
+carries an upload through). An upload that fails on the link says what it measured of it
+(Quality: answers per message sent, damaged frames, the round trip).
 """
 from __future__ import annotations
 
@@ -106,26 +110,47 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     count_msg = m.MAVLink_scout_traj_count_message(sysid, compid, traj_id, count, float(enc.ff_scale))
     t_start = link.now()
     retries0 = link.stats.retries
+    q0 = Quality.of(link)
     last_sent, sent_at, first_sent, tries = count_msg, 0.0, 0.0, 0
+    sends = {}                     # message -> times sent (Karn: time only what went once)
+    sent = answered = 0            # for the link quality an error names
     requests = 0
     restarts = 0
 
     def send(msg, first: bool):
-        nonlocal last_sent, sent_at, first_sent, tries
+        nonlocal last_sent, sent_at, first_sent, tries, sent
         last_sent = msg
+        sent += 1
         link.send(msg)
+        sends[id(msg)] = sends.get(id(msg), 0) + 1
         sent_at = link.now()
         if first:
             first_sent, tries = sent_at, 0
+
+    def timed(answers_seq: int) -> None:
+        """An answer to last_sent if it is the one last_sent asks for (not the firmware's own
+        re-request of an item it missed); a round trip (Karn's rule) only if last_sent went
+        once, else the answer may be to an earlier copy."""
+        nonlocal answered
+        want = 0 if last_sent is count_msg else last_sent.seq + 1
+        if answers_seq != want:
+            return
+        answered += 1
+        if sends.get(id(last_sent)) == 1:
+            link.stats.rtt.append(link.now() - sent_at)
 
     def restart():
         nonlocal restarts
         restarts += 1
         link.stats.retries += 1
+        sends.clear()              # a new upload: its exchanges are new ones
         send(count_msg, True)
 
     def ours(msg):
         return msg.get_type() in ("SCOUT_TRAJ_REQUEST", "SCOUT_TRAJ_ACK") and msg.traj_id == traj_id
+
+    def quality() -> str:
+        return Quality.of(link).since(q0, sent, answered).text()
 
     send(count_msg, True)
     while True:
@@ -137,13 +162,13 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
                     continue
                 what = "COUNT" if last_sent is count_msg else f"item {last_sent.seq}"
                 raise LinkLost(f"trajectory upload: no answer to {what} after {tries + 1} tries "
-                               f"in {budget:g} s")
+                               f"in {budget:g} s; {quality()}")
             tries += 1
             link.stats.retries += 1
             send(last_sent, False)
             continue
         if msg.get_type() == "SCOUT_TRAJ_REQUEST":
-            link.stats.rtt.append(link.now() - sent_at)
+            timed(msg.seq)
             if not 0 <= msg.seq < count:
                 raise UploadRejected(f"the firmware requested item {msg.seq} of {count}")
             requests += 1
@@ -151,19 +176,54 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             continue
         # SCOUT_TRAJ_ACK: the firmware abandoned the upload (its timeout, or it has none in progress
         # for our id because its timeout ACK was lost): the loaded trajectory is unchanged, again
-        if msg.result in (m.SCOUT_TRAJ_ERR_TIMEOUT, m.SCOUT_TRAJ_ERR_NO_UPLOAD) and \
-                restarts < max_restarts:
+        lost = msg.result in (m.SCOUT_TRAJ_ERR_TIMEOUT, m.SCOUT_TRAJ_ERR_NO_UPLOAD)
+        if lost and restarts < max_restarts:
             restart()
             continue
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
             hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
+            hint += f"; {quality()}" if lost else ""
             raise UploadRejected(reject_text(m, msg, count) + hint)
+        timed(msg.seq)
         crc = enc.crc()
         if msg.crc != crc:
             raise UploadRejected(f"the firmware stored a trajectory whose CRC {msg.crc:#06x} differs "
                                  f"from the host's {crc:#06x}: items were corrupted on the way")
         return UploadResult(traj_id, count, crc, link.now() - t_start,
                             link.stats.retries - retries0, requests, restarts)
+
+
+@dataclass(frozen=True)
+class Quality:
+    """What the link's counters say about it over an upload: of the messages sent, how many were
+    answered; of the frames received, how many were damaged; the round trip."""
+    rx_frames: int = 0
+    invalid: int = 0
+    lost: int = 0
+    rtt: tuple = ()
+    sent: int = 0
+    answered: int = 0
+
+    @classmethod
+    def of(cls, link) -> "Quality":
+        s = link.stats
+        return cls(s.rx_frames, s.invalid_frames, s.lost_frames, tuple(s.rtt))
+
+    def since(self, before: "Quality", sent: int, answered: int) -> "Quality":
+        return Quality(self.rx_frames - before.rx_frames, self.invalid - before.invalid,
+                       self.lost - before.lost, self.rtt[len(before.rtt):], sent, answered)
+
+    def text(self) -> str:
+        got = self.rx_frames + self.invalid
+        rtt = sorted(self.rtt)
+        return (f"link quality measured: {self.answered} of {self.sent} messages sent answered "
+                f"({pct(self.answered, self.sent)}), {self.invalid} of {got} frames received "
+                f"damaged ({pct(self.invalid, got)}), {self.lost} lost, round trip "
+                + (f"{1e3 * rtt[len(rtt) // 2]:.1f} ms median of {len(rtt)}" if rtt else "not timed"))
+
+
+def pct(a: int, b: int) -> str:
+    return f"{100.0 * a / b:.0f} %" if b else "n/a"
 
 
 def reject_text(m, ack, count: int) -> str:
