@@ -497,14 +497,11 @@ uint8_t app_rx_ready(void)
 
 uint8_t app_rx_byte(uint8_t c)
 {
-    link_event_t ev;
     uint8_t r;
     while (verify_step()) /* bytes pushed regardless: the held frame goes first, in order */
         ;
-    r = link_rx_byte(c, &ev);
-    if (r == LINK_EVENT)
-        dispatch(&ev);
-    else if (r == LINK_VERIFY)
+    r = link_rx_byte(c, dispatch);
+    if (r == LINK_VERIFY)
         app.verify_since = (uint16_t)hal_millis(); /* checked by app_poll when there is room */
     return r != LINK_NONE;
 }

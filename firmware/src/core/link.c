@@ -210,40 +210,146 @@ static uint8_t save_timestamp_after(uint32_t msgid)
            msgid == MAVLINK_MSG_ID_PARAM_SET || msgid == MAVLINK_MSG_ID_SETUP_SIGNING;
 }
 
-uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
+/* Bytes after the start byte that a rejected frame can have taken: the rest of the MAVLink 2
+   header, the longest payload accepted, the CRC (a signed frame is rejected at its CRC). */
+#define RESCAN_MAX (MAVLINK_CORE_HEADER_LEN + MAVLINK_MAX_PAYLOAD_LEN + MAVLINK_NUM_CHECKSUM_BYTES)
+
+enum { STEP_MORE, STEP_BAD, STEP_DONE }; /* what one byte did to the frame under way */
+
+/* One byte into the library's parser. STEP_DONE: a frame ended, *res = LINK_NONE (not for us,
+   counted), LINK_EVENT (ev filled) or LINK_VERIFY (held). STEP_BAD: the parser rejected the
+   frame (bad CRC or message id, length over MAVLINK_MAX_PAYLOAD_LEN, unknown flags), counted. */
+static uint8_t step(uint8_t c, link_event_t *ev, uint8_t *res)
 {
     mavlink_status_t r; /* receives the parse-error count of this byte */
-    uint8_t res, st;
-    if (pending) { /* the caller skipped link_verify: the held frame is lost, never taken */
-        pending = 0;
-        link_stats.rx_ignored++;
+    uint8_t st;
+    uint8_t f = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
+    if (r.packet_rx_drop_count) {
+        link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
+        return STEP_BAD;
     }
-    res = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
-    link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
-    if (res == MAVLINK_FRAMING_INCOMPLETE)
-        return LINK_NONE;
-    if (res != MAVLINK_FRAMING_OK) {
+    if (mav_status.parse_state == MAVLINK_PARSE_STATE_SIGNATURE_WAIT_BAD_CRC) {
+        /* a signed frame with a bad CRC: its 13 signature bytes are scanned like any others */
+        mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+        f = MAVLINK_FRAMING_BAD_CRC;
+    }
+    if (f == MAVLINK_FRAMING_INCOMPLETE)
+        return STEP_MORE;
+    if (f != MAVLINK_FRAMING_OK) {
         link_stats.rx_bad++;
-        return LINK_NONE;
+        return STEP_BAD;
     }
+    *res = LINK_NONE;
     if (!decode(ev))
-        return LINK_NONE;
+        return STEP_DONE;
+    *res = LINK_EVENT;
     ev->auth = AUTH_OFF;
     st = sign_state();
     if (st == SCOUT_SIGNING_OFF || !needs_signature(rxmsg.msgid))
-        return LINK_EVENT;
+        return STEP_DONE;
     if (st == SCOUT_SIGNING_BROKEN) { /* no key to check against: refuse (fail closed) */
         ev->auth = AUTH_BAD;
         link_stats.rx_bad_sig++;
-        return LINK_EVENT;
+        return STEP_DONE;
     }
     if (!(rxmsg.incompat_flags & MAVLINK_IFLAG_SIGNED)) { /* MAVLink 1 frames land here too */
         ev->auth = AUTH_UNSIGNED;
         link_stats.rx_unsigned++;
-        return LINK_EVENT;
+        return STEP_DONE;
     }
     pending = HELD;
-    return LINK_VERIFY;
+    *res = LINK_VERIFY;
+    return STEP_DONE;
+}
+
+/* The bytes after the start byte of the frame the parser just rejected, up to the last one
+   (c), as they came: from rxmsg, where the parser put them. `was` is the parser's state before
+   c. Returns how many. */
+static uint8_t taken(uint8_t was, uint8_t c, uint8_t *out)
+{
+    uint8_t n = 0, i;
+    if (was == MAVLINK_PARSE_STATE_GOT_STX) { /* c was the length */
+        out[0] = c;
+        return 1;
+    }
+    out[n++] = rxmsg.len;
+    if (was == MAVLINK_PARSE_STATE_GOT_LENGTH) { /* c was the incompat flags */
+        out[n++] = c;
+        return n;
+    }
+    if (!(mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+        out[n++] = rxmsg.incompat_flags;
+        out[n++] = rxmsg.compat_flags;
+    }
+    out[n++] = rxmsg.seq;
+    out[n++] = rxmsg.sysid;
+    out[n++] = rxmsg.compid;
+    out[n++] = (uint8_t)(rxmsg.msgid & 0xFFu);
+    if (!(mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+        out[n++] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
+        out[n++] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
+    }
+    for (i = 0; i < rxmsg.len; i++)
+        out[n++] = (uint8_t)_MAV_PAYLOAD(&rxmsg)[i];
+    out[n++] = rxmsg.ck[0];
+    out[n++] = c; /* = ck[1]: a frame is rejected at its length, its flags or its CRC */
+    return n;
+}
+
+/* Resynchronisation: when the parser rejects a frame, the bytes it took after that frame's
+   start byte are scanned again for the next start byte (a dropped byte made the frame take the
+   next one's start; a hit length byte, several frames), from a copy on the stack: a frame that
+   began in the copy starts the copy's scan again after its own start byte, one that began
+   before it (in earlier calls) is copied out of rxmsg. Each restart begins later in the copy,
+   so the bytes parsed for one received byte are bounded (at most RESCAN_MAX^2 / 6 or so, with
+   a start byte and a plausible length every third byte: tens of thousands of cycles); every
+   frame found is acted on at once. A signed frame found in the copy is held for its check,
+   and the copy's bytes after it are dropped (counted in rx_bad): its check takes the receive
+   path for several passes and the copy lives only in this call. */
+uint8_t link_rx_byte(uint8_t c, link_act_t act)
+{
+    uint8_t buf[RESCAN_MAX];
+    uint8_t n = 1, i = 0, s = 0, mine = 0, out = LINK_NONE;
+    link_event_t ev;
+    if (pending) { /* the caller skipped link_verify: the held frame is lost, never taken */
+        pending = 0;
+        link_stats.rx_ignored++;
+    }
+    buf[0] = c;
+    while (i < n) {
+        uint8_t was = mav_status.parse_state, res = LINK_NONE, k;
+        if (was <= MAVLINK_PARSE_STATE_IDLE) { /* a start byte here begins a frame in buf */
+            s = i;
+            mine = 1;
+        }
+        k = step(buf[i], &ev, &res);
+        if (k == STEP_MORE) {
+            i++;
+            continue;
+        }
+        if (k == STEP_BAD) {
+            if (mine) {
+                i = (uint8_t)(s + 1u);
+            } else { /* began before this call: i == 0, n == 1 */
+                n = taken(was, buf[0], buf);
+                i = 0;
+            }
+            mine = 0;
+            mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+            continue;
+        }
+        i++;
+        mine = 0;
+        if (res == LINK_EVENT) {
+            act(&ev);
+            out = LINK_EVENT;
+        } else if (res == LINK_VERIFY) {
+            if (i < n)
+                link_stats.rx_bad++;
+            return LINK_VERIFY;
+        }
+    }
+    return out;
 }
 
 uint8_t link_pending(void)

@@ -21,7 +21,8 @@ enum {
 /* link_rx_byte results. */
 enum {
     LINK_NONE = 0,  /* nothing complete (or a frame dropped and counted) */
-    LINK_EVENT = 1, /* ev filled: act on it (its auth says whether it may act) */
+    LINK_EVENT = 1, /* frames acted on (link_rx_byte), ev filled (link_verify): its auth says
+                       whether it may act */
     LINK_VERIFY = 2 /* a signed frame awaits its signature check: call link_verify before the
                        next byte (the frame is held in the one receive buffer) */
 };
@@ -53,11 +54,14 @@ extern link_stats_t link_stats;
 
 void link_init(uint8_t sysid);
 void link_set_sysid(uint8_t sysid);
-/* One received byte: LINK_EVENT when it completes a frame for us (ev filled), LINK_VERIFY when
-   that frame must first have its signature checked (link_verify), else LINK_NONE. With a key
-   provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM, PARAM_SET and SETUP_SIGNING
-   need a valid signature; unsigned ones come back at once as LINK_EVENT with auth set. */
-uint8_t link_rx_byte(uint8_t c, link_event_t *ev);
+typedef void (*link_act_t)(const link_event_t *ev);
+/* One received byte: act(ev) for each frame for us it completes (usually none or one; after a
+   damaged frame, the bytes it took are scanned again and can hold several), then LINK_EVENT if
+   act was called, LINK_VERIFY if a frame must first have its signature checked (link_verify),
+   else LINK_NONE. With a key provisioned, HEARTBEAT, SCOUT_COMMAND, SCOUT_TRAJ_COUNT / ITEM,
+   PARAM_SET and SETUP_SIGNING need a valid signature; unsigned ones are acted on at once with
+   auth set. */
+uint8_t link_rx_byte(uint8_t c, link_act_t act);
 /* One step of the held frame's signature check (at most half a SHA-256 compression, ~26k
    cycles; marker PA2 high meanwhile): LINK_NONE while the check goes on (4 steps for our
    messages); the call after the last step returns LINK_EVENT with ev filled (the frame is

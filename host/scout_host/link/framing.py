@@ -24,9 +24,10 @@ IFLAG_SIGNED = 0x01
 class Framer:
     """`feed(bytes)` returns what pymavlink made of them: messages, BAD_DATA for each frame
     rejected (`.data` its bytes) and for each run of bytes outside any frame, UNKNOWN_* for
-    frames of message ids the dialect lacks. Found in the re-scan of a rejected frame's bytes,
-    only good frames are returned: the rest (its payload, false start bytes in it) belongs to
-    the frame already counted."""
+    frames of message ids the dialect lacks. In the re-scan of a rejected frame's bytes, the
+    runs between frames and the candidates rejected at their header (start bytes in its
+    payload, mostly) are not returned: they belong to the frame already counted; a frame
+    rejected there by its CRC (the next frame, damaged too) is."""
 
     def __init__(self, mav, mavlink):
         self.mav = mav                      # a MAVLink instance of the generated module
@@ -67,6 +68,8 @@ class Framer:
                     mav.buf_index = 0
                     mav.expected_length = HEADER_V1 + 2
                     self._rejected(len(m.data))
+                    out.append(m)                   # a frame whose header was plausible
+                    continue
                 else:
                     self._rescan = max(0, self._rescan - len(m.get_msgbuf()))
                     self.resynced += rescanned

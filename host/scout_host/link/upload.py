@@ -8,10 +8,11 @@ from COUNT, up to MAX_RESTARTS times in all.
 
 How long to wait before a resend: a few of this link's own round trips (the median of the last
 RTT_SAMPLES), between MIN_ITEM_TIMEOUT_S and ITEM_TIMEOUT_S, so a lost frame costs tens of
-milliseconds, not half a second. Round trips are timed by Karn's rule: only exchanges whose
-message went once and got the answer it asks for (a resent one's answer may be to either copy,
-and the firmware's own re-request of an item, 250 ms after it asked, answers nothing we sent:
-timed, they made the median a re-request period and the resends as slow). How long to keep resending one message: ITEM_BUDGET_S on the
+milliseconds, not half a second. Round trips are timed by Karn's rule: only exchanges with
+one copy each way, i.e. a message that went once, and its answer (the next request, not the
+firmware's re-request of the same item) within the firmware's re-request period of 250 ms
+(later, it may be the firmware's second copy of a request whose first was lost). Timed, those
+made the median a re-request period and every resend as slow. How long to keep resending one message: ITEM_BUDGET_S on the
 link's clock, whatever the number of tries (on a link that loses most frames, patience is what
 carries an upload through). An upload that fails on the link says what it measured of it
 (Quality: answers per message sent, damaged frames, the round trip).
@@ -31,6 +32,7 @@ RTT_FACTOR = 4              # wait this many median round trips before resending
 RTT_SAMPLES = 16            # of the most recent round trips of this link
 ITEM_BUDGET_S = 3.0         # resend COUNT or the last ITEM for this long before giving up on it
 MAX_RESTARTS = 2            # whole uploads again after the firmware's ERR_TIMEOUT
+FW_REREQUEST_S = 0.25       # the firmware asks again for an item this long after it asked
 
 
 class UploadRejected(RuntimeError):
@@ -130,14 +132,16 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     def timed(answers_seq: int) -> None:
         """An answer to last_sent if it is the one last_sent asks for (not the firmware's own
         re-request of an item it missed); a round trip (Karn's rule) only if last_sent went
-        once, else the answer may be to an earlier copy."""
+        once, else the answer may be to an earlier copy, and if it came before the firmware
+        re-requests, else it may be the firmware's second copy (its first one lost)."""
         nonlocal answered
         want = 0 if last_sent is count_msg else last_sent.seq + 1
         if answers_seq != want:
             return
         answered += 1
-        if sends.get(id(last_sent)) == 1:
-            link.stats.rtt.append(link.now() - sent_at)
+        rtt = link.now() - sent_at
+        if sends.get(id(last_sent)) == 1 and rtt < FW_REREQUEST_S:
+            link.stats.rtt.append(rtt)
 
     def restart():
         nonlocal restarts
