@@ -264,6 +264,53 @@ def seeds(m) -> dict[str, bytes]:
     fullk.built(SIGNED, "SCOUT_COMMAND", payload(cmd(1, 1, 1, 1, 15))).wait(200)
     fullk.built(SIGNED, "HEARTBEAT", hb).wait(200)
     add("sign-upload-64-auto-run", fullk)
+    # resynchronisation after a damaged frame (link.c): the bytes it took are scanned again
+    def framed(seed, msg):
+        data = bytearray(msg.pack(seed.mav))
+        seed.mav.seq = (seed.mav.seq + 1) % 256
+        return data
+
+    rs = Seed(m).hb(1)
+    a = framed(rs, cmd(1, 1, 5, 21, 0))
+    b = framed(rs, cmd(1, 1, 5, 22, 0))
+    c = framed(rs, cmd(1, 1, 5, 23, 0))
+    d = framed(rs, cmd(1, 1, 5, 24, 0))
+    del b[12]                                    # a byte lost: b takes c's start byte
+    c[1] = 43                                    # a length over the limit
+    dup = bytearray(d)
+    dup.insert(5, dup[5])                        # a byte doubled
+    rs.raw(bytes(a + b + c + dup + d)).wait(30)
+    add("resync-dropped-doubled-long", rs)
+    rl = Seed(m).hb(1)
+    hb = framed(rl, m.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+    hb[1] = 40                                   # takes the frames behind it
+    flag = framed(rl, m.MAVLink_param_request_read_message(1, 1, b"ACT_MODE", -1))
+    flag[2] |= 1                                 # made to look signed: waits for 13 more
+    rl.raw(bytes(hb) + bytes(framed(rl, cmd(1, 1, 5, 31, 0)))
+           + bytes(framed(rl, m.MAVLink_param_request_read_message(1, 1, b"", 3))))
+    rl.raw(bytes(flag) + bytes(framed(rl, cmd(1, 1, 5, 32, 0)))
+           + bytes(framed(rl, cmd(1, 1, 5, 33, 0)))).wait(50)
+    rl.raw(bytes([0xFD, 5, 0, 0, 0, 1, 1, 0, 0, 0] * 6)).send(cmd(1, 1, 5, 34, 0)).wait(30)
+    add("resync-length-raised-flagged", rl)
+    # keyed: a signed command inside a damaged frame's span, with bytes after it (dropped)
+    rk = Seed(m, KEYED, signed=True)
+    rk.send(m.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)).wait(20)
+    text = bytearray(m.MAVLink_statustext_message(6, b"x", 0, 0).pack(plain_mav))
+    text[1] = 42
+    inner = framed(rk, cmd(1, 1, 6, 41, 0))
+    rk.raw(bytes(text) + bytes(inner) + bytes(framed(rk, cmd(1, 1, 5, 42, 0)))).wait(100)
+    rk.send(cmd(1, 1, 5, 43, 0)).wait(50)
+    add("resync-keyed-signed-inside", rk)
+    ru = Seed(m).hb(1)
+    its = items(4)
+    ru.send(m.MAVLink_scout_traj_count_message(1, 1, 16, len(its), 0.0)).wait(10)
+    for k, (t, q, f) in enumerate(its):
+        it = framed(ru, m.MAVLink_scout_traj_item_message(1, 1, 16, k, t, q, f))
+        bad = bytearray(it)
+        bad[3 + k] ^= 0x20                       # each item damaged once, then sent again
+        ru.raw(bytes(bad) + bytes(it)).wait(10)
+    ru.hb(1).send(cmd(1, 1, 1, 1, 16)).hb(2)
+    add("resync-upload-damaged-items", ru)
     return out
 
 
