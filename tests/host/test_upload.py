@@ -75,17 +75,19 @@ def test_a_lost_request_costs_one_resend_after_a_few_round_trips(latency, wait, 
     fw.drop_tx = first(lost, lambda x: x.get_type() == "SCOUT_TRAJ_REQUEST" and x.seq == 6)
     res = upload(link, Waypoints(items(10)), traj_id=3)
     fives = [t for t, x in sends(fw) if x.seq == 5]
-    assert len(fives) == 2 and res.retries == 1
-    assert fives[1] - fives[0] == pytest.approx(wait, abs=0.002)
+    assert len(fives) == 3 and res.retries == 1          # a resend goes as two copies
+    assert fives[1] - fives[0] == pytest.approx(wait, abs=0.002) and fives[2] == fives[1]
     assert res.crc == crc_of(fw.uploads[3])
 
 
-def test_a_lost_count_is_resent_after_the_longest_wait():
+def test_a_lost_count_is_resent_after_the_firmwares_re_request_period():
+    """No round trip timed yet: the host waits as long as the firmware does before it asks
+    again for an item (250 ms)."""
     fw, link = connected()
     fw.drop_rx = first(1, of_type("SCOUT_TRAJ_COUNT"))
     res = upload(link, Waypoints(items(4)), traj_id=4)
     counts = [t for t, _ in sends(fw, "SCOUT_TRAJ_COUNT")]
-    assert len(counts) == 2 and counts[1] - counts[0] == pytest.approx(0.5, abs=0.002)
+    assert len(counts) == 3 and counts[1] - counts[0] == pytest.approx(0.25, abs=0.002)
     assert res.retries == 1 and fw.uploads[4] == list(items(4))
 
 
@@ -93,7 +95,7 @@ def test_a_lost_final_ack_is_recovered_by_resending_the_last_item():
     fw, link = connected()
     fw.drop_tx = first(1, lambda x: x.get_type() == "SCOUT_TRAJ_ACK")
     res = upload(link, Waypoints(items(5)), traj_id=5)
-    assert [x.seq for _, x in sends(fw)] == [0, 1, 2, 3, 4, 4]
+    assert [x.seq for _, x in sends(fw)] == [0, 1, 2, 3, 4, 4, 4]
     assert res.crc == crc_of(items(5)) and res.retries == 1
 
 
@@ -115,24 +117,25 @@ def test_no_answer_at_all_gives_up_after_the_budget():
     fw, link = connected()
     fw.drop_rx = of_type("SCOUT_TRAJ_COUNT")
     t0 = fw.t
-    with pytest.raises(LinkLost, match=r"no answer to COUNT after 6 tries in 3 s; link quality "
-                       r"measured: 0 of 6 messages sent answered \(0 %\)"):
+    with pytest.raises(LinkLost, match=r"no answer to COUNT after 12 tries in 3 s; link quality "
+                       r"measured: 0 of 23 messages sent answered \(0 %\)"):
         upload(link, Waypoints(items(3)), traj_id=7)
-    assert fw.t - t0 == pytest.approx(3.0, abs=0.01)         # 6 waits of 0.5 s on its clock
+    # 12 waits of 0.25 s on its clock (nothing timed), the resends two copies each
+    assert fw.t - t0 == pytest.approx(3.0, abs=0.01)
 
 
 def test_round_trips_are_timed_only_from_messages_sent_once():
-    """Karn's rule. Item 1 is lost before three round trips are timed, so the host would wait
-    500 ms: the firmware's own re-request comes first, 250 ms after it asked. That re-request
-    answers nothing the host sent, and the request for item 2 may answer either copy of item 1:
-    neither is timed. Timed: COUNT, items 0, 2, 3, 4, 5 (the last one by the ACK)."""
-    fw, link = connected(latency=0.004)
-    fw.drop_rx = first(1, lambda x: x.get_type() == "SCOUT_TRAJ_ITEM" and x.seq == 1)
-    res = upload(link, Waypoints(items(6)), traj_id=8)
-    ones = [t for t, x in sends(fw) if x.seq == 1]
-    assert len(ones) == 2 and ones[1] - ones[0] == pytest.approx(0.25, abs=0.002)
-    assert res.crc == crc_of(items(6))
-    assert link.stats.rtt == [pytest.approx(fw.latency, abs=0.0015)] * 6
+    """Karn's rule. On a slow link (70 ms) the host waits 4 x 70 ms for the request of item 5:
+    the firmware's own re-request of item 4, 250 ms after it asked, comes first. It answers
+    nothing the host sent, and the request for item 5 may answer any of the three copies of
+    item 4: neither is timed. Timed: COUNT, items 0..3 and 5..9 (the last one by the ACK)."""
+    fw, link = connected(latency=0.07)
+    fw.drop_rx = first(1, lambda x: x.get_type() == "SCOUT_TRAJ_ITEM" and x.seq == 4)
+    res = upload(link, Waypoints(items(10)), traj_id=8)
+    fours = [t for t, x in sends(fw) if x.seq == 4]
+    assert len(fours) == 3 and fours[1] - fours[0] == pytest.approx(0.25, abs=0.002)
+    assert res.crc == crc_of(items(10))
+    assert link.stats.rtt == [pytest.approx(fw.latency, abs=0.0015)] * 10
 
 
 def test_a_refused_item_names_its_waypoint_and_channel():

@@ -8,13 +8,19 @@ from COUNT, up to MAX_RESTARTS times in all.
 
 How long to wait before a resend: a few of this link's own round trips (the median of the last
 RTT_SAMPLES), between MIN_ITEM_TIMEOUT_S and ITEM_TIMEOUT_S, so a lost frame costs tens of
-milliseconds, not half a second. Round trips are timed by Karn's rule: only exchanges with
+milliseconds, not half a second; before three are timed, at most the firmware's re-request
+period (on a bad link the first round trips timed come late: Karn's rule takes only first
+tries that were answered). Round trips are timed by Karn's rule: only exchanges with
 one copy each way, i.e. a message that went once, and its answer (the next request, not the
 firmware's re-request of the same item) within the firmware's re-request period of 250 ms
 (later, it may be the firmware's second copy of a request whose first was lost). Timed, those
 made the median a re-request period and every resend as slow. How long to keep resending one message: ITEM_BUDGET_S on the
 link's clock, whatever the number of tries (on a link that loses most frames, patience is what
-carries an upload through). An upload that fails on the link says what it measured of it
+carries an upload through). A resend goes as two copies back to back: on a link that lost the
+first try, either copy may arrive, and the firmware answers each (a repeated COUNT or item is
+answered with its current request), so that the answer has two chances as well; about twice
+the tries' odds, for bytes the link has to spare (the items are a few percent of it). A clean
+link never resends: what it carries is unchanged. An upload that fails on the link says what it measured of it
 (Quality: answers per message sent, damaged frames, the round trip).
 """
 from __future__ import annotations
@@ -26,13 +32,14 @@ from dataclasses import dataclass
 from .connection import LinkLost, result_text
 from .contract import CHANNELS
 
-ITEM_TIMEOUT_S = 0.5        # longest wait for an answer, and the first (no round trip timed yet)
+ITEM_TIMEOUT_S = 0.5        # longest wait for an answer
 MIN_ITEM_TIMEOUT_S = 0.05   # shortest wait
 RTT_FACTOR = 4              # wait this many median round trips before resending
 RTT_SAMPLES = 16            # of the most recent round trips of this link
 ITEM_BUDGET_S = 3.0         # resend COUNT or the last ITEM for this long before giving up on it
 MAX_RESTARTS = 2            # whole uploads again after the firmware's ERR_TIMEOUT
 FW_REREQUEST_S = 0.25       # the firmware asks again for an item this long after it asked
+RESEND_COPIES = 2           # a resend goes twice, back to back (both under 100 bytes)
 
 
 class UploadRejected(RuntimeError):
@@ -94,8 +101,10 @@ def new_traj_id() -> int:
 def resend_timeout(rtt, longest: float = ITEM_TIMEOUT_S) -> float:
     """Seconds to wait for an answer before a resend, from the link's round trips so far."""
     recent = sorted(rtt[-RTT_SAMPLES:])
-    if len(recent) < 3:
-        return longest
+    if not recent:                 # not timed yet: no slower than the firmware's own re-request
+        return min(longest, FW_REREQUEST_S)
+    if len(recent) < 3:            # one or two: trusted to shorten that, not to lengthen it
+        longest = min(longest, FW_REREQUEST_S)
     return min(longest, max(MIN_ITEM_TIMEOUT_S, RTT_FACTOR * recent[len(recent) // 2]))
 
 
@@ -122,9 +131,11 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
     def send(msg, first: bool):
         nonlocal last_sent, sent_at, first_sent, tries, sent
         last_sent = msg
-        sent += 1
-        link.send(msg)
-        sends[id(msg)] = sends.get(id(msg), 0) + 1
+        copies = 1 if first else RESEND_COPIES
+        for _ in range(copies):
+            link.send(msg)
+        sent += copies
+        sends[id(msg)] = sends.get(id(msg), 0) + copies
         sent_at = link.now()
         if first:
             first_sent, tries = sent_at, 0
@@ -176,7 +187,13 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             if not 0 <= msg.seq < count:
                 raise UploadRejected(f"the firmware requested item {msg.seq} of {count}")
             requests += 1
-            send(items[msg.seq], True)     # progress (or the firmware's own re-request)
+            if items[msg.seq] is last_sent:
+                # the firmware's re-request of the item being resent (it is alive: the budget
+                # starts again): as a resend, in copies
+                send(last_sent, False)
+                first_sent, tries = sent_at, 0
+            else:
+                send(items[msg.seq], True)  # progress
             continue
         # SCOUT_TRAJ_ACK: the firmware abandoned the upload (its timeout, or it has none in progress
         # for our id because its timeout ACK was lost): the loaded trajectory is unchanged, again
