@@ -38,7 +38,9 @@ int main(void)
         if (app_control_due()) /* first: the previous pass may have ended at its due time */
             app_control_update();
         /* A bounded share of the received bytes per pass (the UART ring keeps the rest), and
-           at most one frame acted on, so that a burst cannot delay a control update. */
+           the pass ends at a byte that completed a frame, so that a burst cannot delay a
+           control update. (After a damaged frame, the frames found in the bytes it took, at
+           most 53, are all acted on at that byte: a few at most.) */
         for (n = 0; n < RX_BYTES_PER_PASS && app_rx_ready() && (c = uart_getc()) >= 0; n++) {
             got = 1;
             if (app_rx_byte((uint8_t)c))

@@ -19,13 +19,16 @@ def test_uploads_clean_and_at_ten_percent(sim_pty):
     assert clean["run"]["started"] and clean["run"]["q_des_err_max"] <= 1.0
     assert clean["link"]["invalid_frames"] == 0
     # 1 % of the bytes hit (the five kinds alike): an item and its request both arrive whole
-    # ~55 % of the time; the host's quick resends and the firmware's re-request carry it through
+    # ~65 % of the time; the host's quick resends and the firmware's re-request carry it through
     noisy = trial_rate(sim_pty.port, 0.01, 1, seed=5)
     assert noisy["ok"] == 1, noisy["failed"]
+    # 10 %: an upload completes (the CRC equal) or fails naming the link quality it measured
     bad = trial_rate(sim_pty.port, 0.10, 1, seed=2)
-    assert bad["ok"] == 0 and len(bad["failed"]) == 1
-    assert bad["failed"][0].startswith(("trajectory upload: no answer to",
-                                        "the firmware rejected the upload (item"))
+    assert bad["ok"] + len(bad["failed"]) == 1
+    for why in bad["failed"]:
+        assert why.startswith(("trajectory upload: no answer to",
+                               "the firmware rejected the upload (item")), why
+        assert "; link quality measured: " in why and " messages sent answered (" in why, why
     f = bad["faults"]
     assert all(f["up"][k] + f["down"][k] > 0 for k in ("drop", "corrupt", "duplicate", "reorder",
                                                          "delay"))

@@ -203,8 +203,10 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             continue
         if msg.result != m.SCOUT_TRAJ_ACCEPTED:
             hint = link.auth_hint() if msg.result == m.SCOUT_TRAJ_ERR_AUTH else ""
-            hint += f"; {quality()}" if lost else ""
-            raise UploadRejected(reject_text(m, msg, count) + hint)
+            text = reject_text(m, msg, count)
+            if lost:
+                text = f"{text.rstrip('.')}; {quality()}"
+            raise UploadRejected(text + hint)
         timed(msg.seq)
         crc = enc.crc()
         if msg.crc != crc:

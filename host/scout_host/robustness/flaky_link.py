@@ -121,5 +121,6 @@ def run_flaky(rates=RATES, trials: int = 10, seed: int = 5, elf=None) -> dict:
         run.stop()
     for r in rows:
         r["success_rate"] = round(r["ok"] / r["trials"], 3) if r["trials"] else None
-        r["upload_s_median"] = float(np.median(r["upload_s"])) if r["upload_s"] else None
+        r["upload_s_median"] = round(float(np.median(r["upload_s"])), 3) if r["upload_s"] else None
+        r["upload_s_max"] = max(r["upload_s"]) if r["upload_s"] else None
     return {"rows": rows, "sim_s": round(sim_s, 2), "wall_s": round(time.perf_counter() - t0, 1)}

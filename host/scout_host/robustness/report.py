@@ -3,6 +3,8 @@ lost, and whether that is as required), from the sections' results."""
 from __future__ import annotations
 
 Q_DES_TOL = 1.0            # counts of 1e-4 rad: the firmware's float interpolation vs ours
+UPLOAD_GOAL_S = 30.0       # the longest an upload may take up to ALL_UPLOADS_UP_TO of bytes hit
+ALL_UPLOADS_UP_TO = 0.05   # (beyond, an upload may fail, saying what it measured of the link)
 RAMP_STEP_MAX_US = 127.5   # the most a pulse moves from one 20 ms frame to the next (speed 255)
 
 
@@ -40,7 +42,11 @@ def fault_rows(f: dict) -> list:
         run = r.get("run") or {}
         clear = all(isinstance(x, str) and x for x in r["failed"])
         q_ok = run.get("q_des_err_max") is None or run["q_des_err_max"] <= Q_DES_TOL
-        ok = clear and q_ok and (r["rate"] > 0 or r["ok"] == r["trials"])
+        # up to 5 % of bytes hit every upload completes within 30 s; beyond, each completes or
+        # fails saying why (issue 16's goals)
+        longest = max(r["upload_s"]) if r["upload_s"] else None
+        all_in_time = r["ok"] == r["trials"] and (longest is None or longest <= UPLOAD_GOAL_S)
+        ok = clear and q_ok and (r["rate"] > ALL_UPLOADS_UP_TO or all_in_time)
         link = r.get("link", {})
         up = r.get("upload_s_median")
         rows.append(_row(
@@ -49,7 +55,8 @@ def fault_rows(f: dict) -> list:
             ", ".join(f"{k} {r['faults']['up'][k] + r['faults']['down'][k]}"
                       for k in ("drop", "corrupt", "duplicate", "reorder", "delay")),
             f"{r['faults']['up']['bytes']} B up, {r['faults']['down']['bytes']} B down",
-            f"uploads OK {r['ok']}/{r['trials']} (CRC equal), median {up if up is None else round(up, 3)} s; "
+            f"uploads OK {r['ok']}/{r['trials']} (CRC equal), median {up if up is None else round(up, 3)} s, "
+            f"longest {longest} s; "
             f"failed with a clear error {len(r['failed'])}; telemetry "
             f"{run.get('telemetry', '-')}/{run.get('telemetry_expected', '-')} in the check run",
             ok, f"host link: retries {link.get('retries')}, invalid frames "
@@ -166,11 +173,13 @@ def markdown(res: dict) -> str:
                  f"{'yes' if r['ok'] else 'NO'} | {r['note']} |")
     if "faults" in res:
         L += ["", "## Upload through the fault-injecting link", "",
-              "| error rate (bytes, each direction) | success | median upload s | retries (all) |",
-              "|---|---|---|---|"]
+              "| error rate (bytes, each direction) | success | median upload s | longest upload s "
+              "| retries (all) |",
+              "|---|---|---|---|---|"]
         for r in res["faults"]["rows"]:
             L.append(f"| {100 * r['rate']:g} % | {r['ok']}/{r['trials']} | "
-                     f"{r['upload_s_median']} | {r.get('link', {}).get('retries')} |")
+                     f"{r['upload_s_median']} | {max(r['upload_s']) if r['upload_s'] else None} | "
+                     f"{r.get('link', {}).get('retries')} |")
         L += ["", "Failures say why (first of each rate): "] + [
             f"- {100 * r['rate']:g} %: {r['failed'][0]}" for r in res["faults"]["rows"] if r["failed"]]
     if "reset_cost" in res:
