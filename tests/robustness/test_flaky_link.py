@@ -50,7 +50,10 @@ def test_scout_host_run_over_a_noisy_link_reports_link_quality(sim_pty, tmp_path
     assert s["outcome"] == "success" and s["upload"]["crc"]
     k = s["link"]
     hit = sum(faults["down"][x] for x in ("drop", "corrupt", "duplicate", "reorder"))
-    assert hit > 0 and k["invalid_frames"] + k["lost_frames"] > 0 and k["rtt_samples"] > 20
+    assert hit > 0 and k["invalid_frames"] + k["lost_frames"] > 0
+    # round trips timed by Karn's rule: every exchange of the upload (COUNT, 20 items) but those
+    # a resend made ambiguous (one resend spoils one at most)
+    assert k["rtt_samples"] >= 21 - k["retries"] and k["rtt_ms_median"] > 0
     assert "link: " in (tmp_path / "run" / "summary.txt").read_text()
 
 

@@ -190,6 +190,7 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
             if items[msg.seq] is last_sent:
                 # the firmware's re-request of the item being resent (it is alive: the budget
                 # starts again): as a resend, in copies
+                link.stats.retries += 1
                 send(last_sent, False)
                 first_sent, tries = sent_at, 0
             else:
