@@ -1,69 +1,23 @@
-/* MAVLink adaptor: frames in -> plain events, values -> frames out (the only MAVLink user). */
+/* MAVLink adaptor, receive side: frames in -> plain events (link_send.c: values -> frames). */
 #include <string.h> /* memcpy, memset */
 #include "link.h"   /* declarations */
-#include "hal.h"    /* hal_uart_write, hal_uart_tx_space, hal_flash_read, hal_cycles, markers */
+#include "hal.h"    /* hal_flash_read, hal_cycles, markers */
 #include "sign.h"   /* sign_check, sign_state: signatures are checked here, not by the library */
+#include "link_mav.h" /* the library, configured (with link_send.c) */
 
-/* One channel, one receive buffer sized for the largest message we accept (SETUP_SIGNING, 42 B);
-   longer frames are dropped and counted. Helpers static inline, so unused ones cost nothing.
-   Frames we send are unsigned (stock tools read them); received signatures are checked by
-   sign.c (the library's checker keeps its SHA-256 tables in RAM), so the library's own signing
-   code is compiled out. */
-#define MAVLINK_COMM_NUM_BUFFERS 1
-#define MAVLINK_MAX_PAYLOAD_LEN 42
-#define MAVLINK_HELPER static inline
-#define MAVLINK_USE_CONVENIENCE_FUNCTIONS
-#define MAVLINK_NO_SIGN_PACKET
-#define MAVLINK_NO_SIGNATURE_CHECK
-#define MAVLINK_GET_CHANNEL_STATUS   /* ours below: one status shared by receive and transmit */
-#define MAVLINK_GET_MSG_ENTRY        /* ours below: the CRC table lives in flash */
-#define MAVLINK_START_UART_SEND(chan, len) tx_start(len)
-#define MAVLINK_SEND_UART_BYTES(chan, buf, len) tx_bytes(buf, len)
-#define MAVLINK_END_UART_SEND(chan, len) tx_end()
-
-#include "mavlink_types.h" /* mavlink_status_t, mavlink_message_t, mavlink_msg_entry_t */
-
-static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (autopilot) */
-static mavlink_status_t mav_status;
+mavlink_system_t mavlink_system = {1, 1};
+mavlink_status_t link_mav_status; /* one status shared by receive and transmit */
 static mavlink_message_t rxmsg; /* the only message buffer */
-static uint8_t tx_drop;
 static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify: HELD .. CHECKED */
 enum { HELD = 1, CHECKING = 2, CHECKED = 3 }; /* check not begun / under way / done (verdict) */
 static uint8_t verdict; /* AUTH_* of the CHECKED frame */
 
 link_stats_t link_stats;
 
-static inline mavlink_status_t *mavlink_get_channel_status(uint8_t chan)
-{
-    (void)chan;
-    return &mav_status;
-}
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
-
-static void tx_start(uint16_t len)
-{
-    tx_drop = hal_uart_tx_space() < len;
-    if (tx_drop)
-        link_stats.tx_dropped++;
-}
-
-static void tx_bytes(const uint8_t *buf, uint16_t len)
-{
-    if (!tx_drop)
-        hal_uart_write(buf, len);
-}
-
-static void tx_end(void)
-{
-    tx_drop = 0;
-}
-
-#include "scout/mavlink.h" /* generated dialect (scout.xml + common + standard + minimal) */
-
 static const mavlink_msg_entry_t CORE_FLASH msg_table[] = MAVLINK_MESSAGE_CRCS;
 #define MSG_TABLE_N (sizeof msg_table / sizeof msg_table[0])
 
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
+const mavlink_msg_entry_t *link_msg_entry(uint32_t msgid)
 {
     static mavlink_msg_entry_t entry;
     uint16_t lo = 0, hi = MSG_TABLE_N - 1;
@@ -82,11 +36,10 @@ static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
 
 void link_init(uint8_t sysid)
 {
-    memset(&mav_status, 0, sizeof mav_status);
+    memset(&link_mav_status, 0, sizeof link_mav_status);
     memset(&link_stats, 0, sizeof link_stats);
     mavlink_system.sysid = sysid;
     mavlink_system.compid = MAV_COMP_ID_AUTOPILOT1;
-    tx_drop = 0;
     pending = 0;
     sign_init();
 }
@@ -223,14 +176,14 @@ static uint8_t step(uint8_t c, link_event_t *ev, uint8_t *res)
 {
     mavlink_status_t r; /* receives the parse-error count of this byte */
     uint8_t st;
-    uint8_t f = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
+    uint8_t f = mavlink_frame_char_buffer(&rxmsg, &link_mav_status, c, NULL, &r);
     if (r.packet_rx_drop_count) {
         link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
         return STEP_BAD;
     }
-    if (mav_status.parse_state == MAVLINK_PARSE_STATE_SIGNATURE_WAIT_BAD_CRC) {
+    if (link_mav_status.parse_state == MAVLINK_PARSE_STATE_SIGNATURE_WAIT_BAD_CRC) {
         /* a signed frame with a bad CRC: its 13 signature bytes are scanned like any others */
-        mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+        link_mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
         f = MAVLINK_FRAMING_BAD_CRC;
     }
     if (f == MAVLINK_FRAMING_INCOMPLETE)
@@ -277,7 +230,7 @@ static uint8_t taken(uint8_t was, uint8_t c, uint8_t *out)
         out[n++] = c;
         return n;
     }
-    if (!(mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+    if (!(link_mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
         out[n++] = rxmsg.incompat_flags;
         out[n++] = rxmsg.compat_flags;
     }
@@ -285,7 +238,7 @@ static uint8_t taken(uint8_t was, uint8_t c, uint8_t *out)
     out[n++] = rxmsg.sysid;
     out[n++] = rxmsg.compid;
     out[n++] = (uint8_t)(rxmsg.msgid & 0xFFu);
-    if (!(mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+    if (!(link_mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
         out[n++] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
         out[n++] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
     }
@@ -317,7 +270,7 @@ uint8_t link_rx_byte(uint8_t c, link_act_t act)
     }
     buf[0] = c;
     while (i < n) {
-        uint8_t was = mav_status.parse_state, res = LINK_NONE, k;
+        uint8_t was = link_mav_status.parse_state, res = LINK_NONE, k;
         if (was <= MAVLINK_PARSE_STATE_IDLE) { /* a start byte here begins a frame in buf */
             s = i;
             mine = 1;
@@ -335,7 +288,7 @@ uint8_t link_rx_byte(uint8_t c, link_act_t act)
                 i = 0;
             }
             mine = 0;
-            mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+            link_mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
             continue;
         }
         i++;
@@ -413,70 +366,4 @@ uint8_t link_verify(link_event_t *ev)
         verdict = auth;
     }
     return LINK_NONE;
-}
-
-void link_send_heartbeat(uint8_t state, uint8_t attached, uint8_t critical)
-{
-    uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (attached ? MAV_MODE_FLAG_SAFETY_ARMED : 0);
-    uint8_t st = state == SCOUT_STATE_BOOT      ? MAV_STATE_BOOT
-                 : critical                     ? MAV_STATE_CRITICAL
-                 : state == SCOUT_STATE_RUNNING ? MAV_STATE_ACTIVE
-                                                : MAV_STATE_STANDBY;
-    mavlink_msg_heartbeat_send(MAVLINK_COMM_0, MAV_TYPE_GENERIC, MAV_AUTOPILOT_GENERIC, base, state,
-                               st);
-}
-
-void link_send_status(const link_status_t *s)
-{
-    mavlink_msg_scout_status_send(MAVLINK_COMM_0, s->time_boot_ms, s->state, s->flags,
-                                  s->reset_cause, s->param_status, s->traj_id, s->traj_count,
-                                  TRAJ_CAPACITY, s->period_ms, s->cycles_max, s->updates,
-                                  s->overruns, link_stats.rx_bad, link_stats.rx_ignored,
-                                  s->rx_overflow, link_stats.tx_dropped, s->link_losses,
-                                  s->stack_free, s->ram_static, s->law, sign_state(),
-                                  link_stats.rx_unsigned, link_stats.rx_bad_sig,
-                                  link_stats.rx_replay, link_stats.sig_cycles, sign_timestamp());
-}
-
-void link_send_telemetry(const link_telemetry_t *t)
-{
-    mavlink_msg_scout_telemetry_send(MAVLINK_COMM_0, t->time_boot_ms, t->traj_time_ms, t->cycles,
-                                     t->flags, t->state, t->wp_index, t->q, t->qd, t->q_des, t->u,
-                                     t->pulse, t->pulse_target, t->speed);
-}
-
-void link_send_traj_request(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint16_t seq)
-{
-    mavlink_msg_scout_traj_request_send(MAVLINK_COMM_0, to_sys, to_comp, id, seq);
-}
-
-void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result,
-                        uint16_t seq, uint8_t joint, uint16_t crc)
-{
-    mavlink_msg_scout_traj_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, joint, crc);
-}
-
-void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,
-                           uint8_t result, uint8_t state)
-{
-    mavlink_msg_scout_command_ack_send(MAVLINK_COMM_0, to_sys, to_comp, command, nonce, result,
-                                       state);
-}
-
-void link_send_param_value(const char *id, float value, uint16_t count, uint16_t index)
-{
-    mavlink_msg_param_value_send(MAVLINK_COMM_0, id, value, MAV_PARAM_TYPE_REAL32, count, index);
-}
-
-void link_send_text(uint8_t severity, const char *text)
-{
-    char buf[50];
-    uint8_t n;
-    memset(buf, 0, sizeof buf);
-    for (n = 0; n < sizeof buf; n++) {
-        hal_flash_read(&buf[n], &text[n], 1);
-        if (!buf[n])
-            break;
-    }
-    mavlink_msg_statustext_send(MAVLINK_COMM_0, severity, buf, 0, 0);
 }
