@@ -77,6 +77,9 @@ def test_a_lost_request_costs_one_resend_after_a_few_round_trips(latency, wait, 
     fives = [t for t, x in sends(fw) if x.seq == 5]
     assert len(fives) == 3 and res.retries == 1          # a resend goes as two copies
     assert fives[1] - fives[0] == pytest.approx(wait, abs=0.002) and fives[2] == fives[1]
+    # both copies answered: the second request for item 6 is not answered again (else every
+    # later item would go twice, and each resend would double that)
+    assert [x.seq for _, x in sends(fw) if x.seq > 5] == [6, 7, 8, 9]
     assert res.crc == crc_of(fw.uploads[3])
 
 
@@ -127,13 +130,13 @@ def test_no_answer_at_all_gives_up_after_the_budget():
 def test_round_trips_are_timed_only_from_messages_sent_once():
     """Karn's rule. On a slow link (70 ms) the host waits 4 x 70 ms for the request of item 5:
     the firmware's own re-request of item 4, 250 ms after it asked, comes first. It answers
-    nothing the host sent, and the request for item 5 may answer any of the three copies of
-    item 4: neither is timed. Timed: COUNT, items 0..3 and 5..9 (the last one by the ACK)."""
+    nothing the host sent, and the request for item 5 may answer either copy of item 4:
+    neither is timed. Timed: COUNT, items 0..3 and 5..9 (the last one by the ACK)."""
     fw, link = connected(latency=0.07)
     fw.drop_rx = first(1, lambda x: x.get_type() == "SCOUT_TRAJ_ITEM" and x.seq == 4)
     res = upload(link, Waypoints(items(10)), traj_id=8)
     fours = [t for t, x in sends(fw) if x.seq == 4]
-    assert len(fours) == 3 and fours[1] - fours[0] == pytest.approx(0.25, abs=0.002)
+    assert len(fours) == 2 and fours[1] - fours[0] == pytest.approx(0.25, abs=0.002)
     assert res.crc == crc_of(items(10))
     assert link.stats.rtt == [pytest.approx(fw.latency, abs=0.0015)] * 10
 

@@ -188,11 +188,16 @@ def upload(link, enc, traj_id: int | None = None, timeout: float = ITEM_TIMEOUT_
                 raise UploadRejected(f"the firmware requested item {msg.seq} of {count}")
             requests += 1
             if items[msg.seq] is last_sent:
-                # the firmware's re-request of the item being resent (it is alive: the budget
-                # starts again): as a resend, in copies
-                link.stats.retries += 1
-                send(last_sent, False)
-                first_sent, tries = sent_at, 0
+                # A request for the item in flight: the firmware's answer to a second copy of
+                # the one before (within a round trip: not answered, or each answer would send
+                # the item again and the copies multiply), or its re-request 250 ms after it
+                # asked (one copy, so that a late answer taken for one cannot multiply either).
+                # Either way it is alive: the budget starts again.
+                if link.now() - sent_at >= FW_REREQUEST_S / 2:
+                    link.stats.retries += 1
+                    send(last_sent, True)
+                first_sent, tries = link.now(), 0
+                continue
             else:
                 send(items[msg.seq], True)  # progress
             continue
