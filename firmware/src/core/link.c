@@ -1,69 +1,23 @@
-/* MAVLink adaptor: frames in -> plain events, values -> frames out (the only MAVLink user). */
+/* MAVLink adaptor, receive side: frames in -> plain events (link_send.c: values -> frames). */
 #include <string.h> /* memcpy, memset */
 #include "link.h"   /* declarations */
-#include "hal.h"    /* hal_uart_write, hal_uart_tx_space, hal_flash_read, hal_cycles, markers */
+#include "hal.h"    /* hal_flash_read, hal_cycles, markers */
 #include "sign.h"   /* sign_check, sign_state: signatures are checked here, not by the library */
+#include "link_mav.h" /* the library, configured (with link_send.c) */
 
-/* One channel, one receive buffer sized for the largest message we accept (SETUP_SIGNING, 42 B);
-   longer frames are dropped and counted. Helpers static inline, so unused ones cost nothing.
-   Frames we send are unsigned (stock tools read them); received signatures are checked by
-   sign.c (the library's checker keeps its SHA-256 tables in RAM), so the library's own signing
-   code is compiled out. */
-#define MAVLINK_COMM_NUM_BUFFERS 1
-#define MAVLINK_MAX_PAYLOAD_LEN 42
-#define MAVLINK_HELPER static inline
-#define MAVLINK_USE_CONVENIENCE_FUNCTIONS
-#define MAVLINK_NO_SIGN_PACKET
-#define MAVLINK_NO_SIGNATURE_CHECK
-#define MAVLINK_GET_CHANNEL_STATUS   /* ours below: one status shared by receive and transmit */
-#define MAVLINK_GET_MSG_ENTRY        /* ours below: the CRC table lives in flash */
-#define MAVLINK_START_UART_SEND(chan, len) tx_start(len)
-#define MAVLINK_SEND_UART_BYTES(chan, buf, len) tx_bytes(buf, len)
-#define MAVLINK_END_UART_SEND(chan, len) tx_end()
-
-#include "mavlink_types.h" /* mavlink_status_t, mavlink_message_t, mavlink_msg_entry_t */
-
-static mavlink_system_t mavlink_system = {1, 1}; /* sysid (param), compid 1 (autopilot) */
-static mavlink_status_t mav_status;
+mavlink_system_t mavlink_system = {1, 1};
+mavlink_status_t link_mav_status; /* one status shared by receive and transmit */
 static mavlink_message_t rxmsg; /* the only message buffer */
-static uint8_t tx_drop;
 static uint8_t pending; /* rxmsg holds a frame for us awaiting link_verify: HELD .. CHECKED */
 enum { HELD = 1, CHECKING = 2, CHECKED = 3 }; /* check not begun / under way / done (verdict) */
 static uint8_t verdict; /* AUTH_* of the CHECKED frame */
 
 link_stats_t link_stats;
 
-static inline mavlink_status_t *mavlink_get_channel_status(uint8_t chan)
-{
-    (void)chan;
-    return &mav_status;
-}
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
-
-static void tx_start(uint16_t len)
-{
-    tx_drop = hal_uart_tx_space() < len;
-    if (tx_drop)
-        link_stats.tx_dropped++;
-}
-
-static void tx_bytes(const uint8_t *buf, uint16_t len)
-{
-    if (!tx_drop)
-        hal_uart_write(buf, len);
-}
-
-static void tx_end(void)
-{
-    tx_drop = 0;
-}
-
-#include "scout/mavlink.h" /* generated dialect (scout.xml + common + standard + minimal) */
-
 static const mavlink_msg_entry_t CORE_FLASH msg_table[] = MAVLINK_MESSAGE_CRCS;
 #define MSG_TABLE_N (sizeof msg_table / sizeof msg_table[0])
 
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
+const mavlink_msg_entry_t *link_msg_entry(uint32_t msgid)
 {
     static mavlink_msg_entry_t entry;
     uint16_t lo = 0, hi = MSG_TABLE_N - 1;
@@ -82,11 +36,10 @@ static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
 
 void link_init(uint8_t sysid)
 {
-    memset(&mav_status, 0, sizeof mav_status);
+    memset(&link_mav_status, 0, sizeof link_mav_status);
     memset(&link_stats, 0, sizeof link_stats);
     mavlink_system.sysid = sysid;
     mavlink_system.compid = MAV_COMP_ID_AUTOPILOT1;
-    tx_drop = 0;
     pending = 0;
     sign_init();
 }
@@ -236,40 +189,146 @@ static uint8_t save_timestamp_after(uint32_t msgid)
            msgid == MAVLINK_MSG_ID_SCOUT_STREAM_OPEN;
 }
 
-uint8_t link_rx_byte(uint8_t c, link_event_t *ev)
+/* Bytes after the start byte that a rejected frame can have taken: the rest of the MAVLink 2
+   header, the longest payload accepted, the CRC (a signed frame is rejected at its CRC). */
+#define RESCAN_MAX (MAVLINK_CORE_HEADER_LEN + MAVLINK_MAX_PAYLOAD_LEN + MAVLINK_NUM_CHECKSUM_BYTES)
+
+enum { STEP_MORE, STEP_BAD, STEP_DONE }; /* what one byte did to the frame under way */
+
+/* One byte into the library's parser. STEP_DONE: a frame ended, *res = LINK_NONE (not for us,
+   counted), LINK_EVENT (ev filled) or LINK_VERIFY (held). STEP_BAD: the parser rejected the
+   frame (bad CRC or message id, length over MAVLINK_MAX_PAYLOAD_LEN, unknown flags), counted. */
+static uint8_t step(uint8_t c, link_event_t *ev, uint8_t *res)
 {
     mavlink_status_t r; /* receives the parse-error count of this byte */
-    uint8_t res, st;
-    if (pending) { /* the caller skipped link_verify: the held frame is lost, never taken */
-        pending = 0;
-        link_stats.rx_ignored++;
+    uint8_t st;
+    uint8_t f = mavlink_frame_char_buffer(&rxmsg, &link_mav_status, c, NULL, &r);
+    if (r.packet_rx_drop_count) {
+        link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
+        return STEP_BAD;
     }
-    res = mavlink_frame_char_buffer(&rxmsg, &mav_status, c, NULL, &r);
-    link_stats.rx_bad = (uint16_t)(link_stats.rx_bad + r.packet_rx_drop_count);
-    if (res == MAVLINK_FRAMING_INCOMPLETE)
-        return LINK_NONE;
-    if (res != MAVLINK_FRAMING_OK) {
+    if (link_mav_status.parse_state == MAVLINK_PARSE_STATE_SIGNATURE_WAIT_BAD_CRC) {
+        /* a signed frame with a bad CRC: its 13 signature bytes are scanned like any others */
+        link_mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+        f = MAVLINK_FRAMING_BAD_CRC;
+    }
+    if (f == MAVLINK_FRAMING_INCOMPLETE)
+        return STEP_MORE;
+    if (f != MAVLINK_FRAMING_OK) {
         link_stats.rx_bad++;
-        return LINK_NONE;
+        return STEP_BAD;
     }
+    *res = LINK_NONE;
     if (!decode(ev))
-        return LINK_NONE;
+        return STEP_DONE;
+    *res = LINK_EVENT;
     ev->auth = AUTH_OFF;
     st = sign_state();
     if (st == SCOUT_SIGNING_OFF || !needs_signature(rxmsg.msgid))
-        return LINK_EVENT;
+        return STEP_DONE;
     if (st == SCOUT_SIGNING_BROKEN) { /* no key to check against: refuse (fail closed) */
         ev->auth = AUTH_BAD;
         link_stats.rx_bad_sig++;
-        return LINK_EVENT;
+        return STEP_DONE;
     }
     if (!(rxmsg.incompat_flags & MAVLINK_IFLAG_SIGNED)) { /* MAVLink 1 frames land here too */
         ev->auth = AUTH_UNSIGNED;
         link_stats.rx_unsigned++;
-        return LINK_EVENT;
+        return STEP_DONE;
     }
     pending = HELD;
-    return LINK_VERIFY;
+    *res = LINK_VERIFY;
+    return STEP_DONE;
+}
+
+/* The bytes after the start byte of the frame the parser just rejected, up to the last one
+   (c), as they came: from rxmsg, where the parser put them. `was` is the parser's state before
+   c. Returns how many. */
+static uint8_t taken(uint8_t was, uint8_t c, uint8_t *out)
+{
+    uint8_t n = 0, i;
+    if (was == MAVLINK_PARSE_STATE_GOT_STX) { /* c was the length */
+        out[0] = c;
+        return 1;
+    }
+    out[n++] = rxmsg.len;
+    if (was == MAVLINK_PARSE_STATE_GOT_LENGTH) { /* c was the incompat flags */
+        out[n++] = c;
+        return n;
+    }
+    if (!(link_mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+        out[n++] = rxmsg.incompat_flags;
+        out[n++] = rxmsg.compat_flags;
+    }
+    out[n++] = rxmsg.seq;
+    out[n++] = rxmsg.sysid;
+    out[n++] = rxmsg.compid;
+    out[n++] = (uint8_t)(rxmsg.msgid & 0xFFu);
+    if (!(link_mav_status.flags & MAVLINK_STATUS_FLAG_IN_MAVLINK1)) {
+        out[n++] = (uint8_t)((rxmsg.msgid >> 8) & 0xFFu);
+        out[n++] = (uint8_t)((rxmsg.msgid >> 16) & 0xFFu);
+    }
+    for (i = 0; i < rxmsg.len; i++)
+        out[n++] = (uint8_t)_MAV_PAYLOAD(&rxmsg)[i];
+    out[n++] = rxmsg.ck[0];
+    out[n++] = c; /* = ck[1]: a frame is rejected at its length, its flags or its CRC */
+    return n;
+}
+
+/* Resynchronisation: when the parser rejects a frame, the bytes it took after that frame's
+   start byte are scanned again for the next start byte (a dropped byte made the frame take the
+   next one's start; a hit length byte, several frames), from a copy on the stack: a frame that
+   began in the copy starts the copy's scan again after its own start byte, one that began
+   before it (in earlier calls) is copied out of rxmsg. Each restart begins later in the copy,
+   so the bytes parsed for one received byte are bounded (at most RESCAN_MAX^2 / 6 or so, with
+   a start byte and a plausible length every third byte: tens of thousands of cycles); every
+   frame found is acted on at once. A signed frame found in the copy is held for its check,
+   and the copy's bytes after it are dropped (counted in rx_bad): its check takes the receive
+   path for several passes and the copy lives only in this call. */
+uint8_t link_rx_byte(uint8_t c, link_act_t act)
+{
+    uint8_t buf[RESCAN_MAX];
+    uint8_t n = 1, i = 0, s = 0, mine = 0, out = LINK_NONE;
+    link_event_t ev;
+    if (pending) { /* the caller skipped link_verify: the held frame is lost, never taken */
+        pending = 0;
+        link_stats.rx_ignored++;
+    }
+    buf[0] = c;
+    while (i < n) {
+        uint8_t was = link_mav_status.parse_state, res = LINK_NONE, k;
+        if (was <= MAVLINK_PARSE_STATE_IDLE) { /* a start byte here begins a frame in buf */
+            s = i;
+            mine = 1;
+        }
+        k = step(buf[i], &ev, &res);
+        if (k == STEP_MORE) {
+            i++;
+            continue;
+        }
+        if (k == STEP_BAD) {
+            if (mine) {
+                i = (uint8_t)(s + 1u);
+            } else { /* began before this call: i == 0, n == 1 */
+                n = taken(was, buf[0], buf);
+                i = 0;
+            }
+            mine = 0;
+            link_mav_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
+            continue;
+        }
+        i++;
+        mine = 0;
+        if (res == LINK_EVENT) {
+            act(&ev);
+            out = LINK_EVENT;
+        } else if (res == LINK_VERIFY) {
+            if (i < n)
+                link_stats.rx_bad++;
+            return LINK_VERIFY;
+        }
+    }
+    return out;
 }
 
 uint8_t link_pending(void)
@@ -333,77 +392,4 @@ uint8_t link_verify(link_event_t *ev)
         verdict = auth;
     }
     return LINK_NONE;
-}
-
-void link_send_heartbeat(uint8_t state, uint8_t attached, uint8_t critical)
-{
-    uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (attached ? MAV_MODE_FLAG_SAFETY_ARMED : 0);
-    uint8_t st = state == SCOUT_STATE_BOOT      ? MAV_STATE_BOOT
-                 : critical                     ? MAV_STATE_CRITICAL
-                 : state == SCOUT_STATE_RUNNING ? MAV_STATE_ACTIVE
-                                                : MAV_STATE_STANDBY;
-    mavlink_msg_heartbeat_send(MAVLINK_COMM_0, MAV_TYPE_GENERIC, MAV_AUTOPILOT_GENERIC, base, state,
-                               st);
-}
-
-void link_send_status(const link_status_t *s)
-{
-    mavlink_msg_scout_status_send(MAVLINK_COMM_0, s->time_boot_ms, s->state, s->flags,
-                                  s->reset_cause, s->param_status, s->traj_id, s->traj_count,
-                                  TRAJ_CAPACITY, s->period_ms, s->cycles_max, s->updates,
-                                  s->overruns, link_stats.rx_bad, link_stats.rx_ignored,
-                                  s->rx_overflow, link_stats.tx_dropped, s->link_losses,
-                                  s->stack_free, s->ram_static, s->law, sign_state(),
-                                  link_stats.rx_unsigned, link_stats.rx_bad_sig,
-                                  link_stats.rx_replay, link_stats.sig_cycles, sign_timestamp());
-}
-
-void link_send_telemetry(const link_telemetry_t *t)
-{
-    mavlink_msg_scout_telemetry_send(MAVLINK_COMM_0, t->time_boot_ms, t->traj_time_ms, t->cycles,
-                                     t->flags, t->state, t->wp_index, t->q, t->qd, t->q_des, t->u,
-                                     t->pulse, t->pulse_target, t->speed);
-}
-
-void link_send_traj_request(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint16_t seq)
-{
-    mavlink_msg_scout_traj_request_send(MAVLINK_COMM_0, to_sys, to_comp, id, seq);
-}
-
-void link_send_traj_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result,
-                        uint16_t seq, uint8_t joint, uint16_t crc)
-{
-    mavlink_msg_scout_traj_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, joint, crc);
-}
-
-void link_send_stream_ack(uint8_t to_sys, uint8_t to_comp, uint16_t id, uint8_t result, uint16_t seq,
-                          uint8_t free_slots, uint8_t depth, uint16_t underruns, uint8_t joint)
-{
-    mavlink_msg_scout_stream_ack_send(MAVLINK_COMM_0, to_sys, to_comp, id, result, seq, free_slots,
-                                      depth, underruns, joint);
-}
-
-void link_send_command_ack(uint8_t to_sys, uint8_t to_comp, uint8_t command, uint16_t nonce,
-                           uint8_t result, uint8_t state)
-{
-    mavlink_msg_scout_command_ack_send(MAVLINK_COMM_0, to_sys, to_comp, command, nonce, result,
-                                       state);
-}
-
-void link_send_param_value(const char *id, float value, uint16_t count, uint16_t index)
-{
-    mavlink_msg_param_value_send(MAVLINK_COMM_0, id, value, MAV_PARAM_TYPE_REAL32, count, index);
-}
-
-void link_send_text(uint8_t severity, const char *text)
-{
-    char buf[50];
-    uint8_t n;
-    memset(buf, 0, sizeof buf);
-    for (n = 0; n < sizeof buf; n++) {
-        hal_flash_read(&buf[n], &text[n], 1);
-        if (!buf[n])
-            break;
-    }
-    mavlink_msg_statustext_send(MAVLINK_COMM_0, severity, buf, 0, 0);
 }
