@@ -50,7 +50,6 @@ bench: setup $(BENCH_TARGETS)
 	$(MAKE) hil-bridge
 	$(PY) -m scout_bench.law_bench --out $(BUILD)/bench
 	$(PY) -m scout_bench.streaming --out $(BUILD)/bench
-	$(PY) -m scout_bench.jog_latency --out $(BUILD)/bench
 	$(PY) -m scout_bench.hil
 	$(MAKE) firmware
 	$(PY) -m scout_bench.live_view_cost --out $(BUILD)/bench

@@ -29,6 +29,8 @@ from scout_host.jog.loop import JogLoop
 from scout_host.link import Link, Recorder
 from scout_host.link.contract import Q_UNIT
 
+from .stream_run import build_firmware
+
 REPO = Path(__file__).resolve().parents[2]
 PRESS_SPACING_S = 0.5
 SETTLED_S = 0.06            # pulses unchanged this long before a press: it is counted
@@ -136,6 +138,36 @@ def latencies(res, script, active_channels) -> tuple[list, int]:
     return out, skipped
 
 
+def measure(elf, presses: int = 40) -> tuple[dict, list[tuple[str, str]]]:
+    """The latency figures of `presses` scripted presses against `elf`, and their table rows."""
+    script = press_script(presses)
+    r = run_jog(script, elf, arms="both", record=False)
+    lat, skipped = latencies(r, script, range(6))
+    ms = np.array(lat) * 1e3
+    s = r["summary"]
+    fig = {"presses": presses, "counted": len(lat), "skipped_unsettled": skipped,
+           "latency_median_ms": round(float(np.median(ms)), 2) if ms.size else None,
+           "latency_max_ms": round(float(ms.max()), 2) if ms.size else None,
+           "latency_min_ms": round(float(ms.min()), 2) if ms.size else None,
+           "point_period_ms": 50, "horizon_points": 2, "setpoints": s["setpoints"],
+           "taken": s["taken"], "idle_holds": s["idle_holds"], "refusals": s["refusals"],
+           "control_rate_hz": 200, "firmware": str(elf)}
+    rows = [("jog: presses counted (pulses settled before)", f"{len(lat)} of {presses}"),
+            ("jog latency, key press to changed servo pulse: median", f"{fig['latency_median_ms']} ms"),
+            ("jog latency: max", f"{fig['latency_max_ms']} ms"),
+            ("jog latency: min", f"{fig['latency_min_ms']} ms"),
+            ("jog: setpoints sent / taken", f"{s['setpoints']} / {s['taken']} (every 50 ms while "
+                                            "moving, at most 2 ahead)"),
+            ("jog: idle holds (the queue ran dry between presses)", str(s["idle_holds"]))]
+    return fig, rows
+
+
+HOW = (f"scripted key presses ({', '.join(DIRECTIONS)} in turn, {PRESS_SPACING_S:g} s apart, "
+       "2 mm steps, both arms) into `scout-host jog`'s loop against the product firmware "
+       "(psa1g40q, 200 Hz) on the simulated robot; latency = key press to the rising edge of the "
+       "first servo pulse whose width changed")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(REPO / "build" / "bench"))
@@ -145,37 +177,12 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    if a.elf is None:
-        from .streaming import build_firmware
-        elf = build_firmware() / "firmware" / "scout.elf"
-    else:
-        elf = Path(a.elf)
-    script = press_script(a.presses)
-    r = run_jog(script, elf, arms="both", record=False)
-    lat, skipped = latencies(r, script, range(6))
-    ms = np.array(lat) * 1e3
-    s = r["summary"]
-    fig = {"presses": a.presses, "counted": len(lat), "skipped_unsettled": skipped,
-           "latency_median_ms": round(float(np.median(ms)), 2) if ms.size else None,
-           "latency_max_ms": round(float(ms.max()), 2) if ms.size else None,
-           "latency_min_ms": round(float(ms.min()), 2) if ms.size else None,
-           "point_period_ms": 50, "horizon_points": 2, "setpoints": s["setpoints"],
-           "taken": s["taken"], "idle_holds": s["idle_holds"], "refusals": s["refusals"],
-           "control_rate_hz": 200, "firmware": str(elf)}
+    elf = build_firmware() / "firmware" / "scout.elf" if a.elf is None else Path(a.elf)
+    fig, rows = measure(elf, a.presses)
     (out / "jog.json").write_text(json.dumps(fig, indent=2) + "\n")
     md = ["# Jog latency (scout_bench.jog_latency)", "",
-          f"`python -m scout_bench.jog_latency` (make bench): {a.presses} scripted key presses "
-          f"({', '.join(DIRECTIONS)} in turn, {PRESS_SPACING_S:g} s apart, 2 mm steps, both arms) "
-          "into `scout-host jog`'s loop against the product firmware (psa1g40q, 200 Hz) on the "
-          "simulated robot; latency = key press to the rising edge of the first servo pulse "
-          "whose width changed.", "", "| figure | value |", "|---|---|",
-          f"| presses counted (pulses settled before) | {len(lat)} of {a.presses} |",
-          f"| latency median | {fig['latency_median_ms']} ms |",
-          f"| latency max | {fig['latency_max_ms']} ms |",
-          f"| latency min | {fig['latency_min_ms']} ms |",
-          f"| setpoints sent / taken | {s['setpoints']} / {s['taken']} (every 50 ms while "
-          "moving, at most 2 ahead) |",
-          f"| idle holds (the queue ran dry between presses) | {s['idle_holds']} |"]
+          f"`python -m scout_bench.jog_latency`: {a.presses} {HOW}.", "",
+          "| figure | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows]
     (out / "jog.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0

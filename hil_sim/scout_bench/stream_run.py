@@ -9,6 +9,7 @@ over 10 minutes (scout_bench.streaming).
 """
 from __future__ import annotations
 
+import subprocess
 import time
 from pathlib import Path
 
@@ -22,10 +23,20 @@ from scout_host.plan import encode, make_plan, speed_capacity
 
 from .experiment import _boot_time, _ee_many
 
+REPO = Path(__file__).resolve().parents[2]
+
 BAUD = 115200
 LOOP_RADIUS = (0.03, 0.02)       # m: x, z half-widths of the loop
 LOOP_PERIOD_S = 20.0
 SETTLE_S = 0.5
+
+
+def build_firmware() -> Path:
+    """The product firmware (psa1g40q, 200 Hz) in a build folder of the benches' own."""
+    out = REPO / "build" / "bench" / "fw-stream"
+    subprocess.run(["make", "-s", "firmware", "LAW=psa1g40q", f"BUILD={out}"], cwd=REPO, check=True,
+                   capture_output=True)
+    return out
 
 
 def loop_csv(path, duration: float, points: int) -> Path:

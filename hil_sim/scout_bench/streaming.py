@@ -5,7 +5,8 @@ firmware (psa1g40q, 200 Hz) on the simulated robot: underruns, control overruns,
 (minimum and median while points remained to send), the share of the link's bandwidth the
 stream's frames take, and the RAM and flash the queue costs (from the AVR build: the state's
 size by avr-nm, stream.o's code by avr-size; the points live in the trajectory store that
-uploads use, so the queue adds no buffer).
+uploads use, so the queue adds no buffer); then the jog's latency from a key press to a changed
+servo pulse against the same firmware (scout_bench.jog_latency.measure).
 
     python -m scout_bench.streaming [--out build/bench] [--minutes 10] [--points 6000]
 """
@@ -19,16 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .stream_run import loop_csv, run_stream
+from . import jog_latency
+from .stream_run import build_firmware, loop_csv, run_stream
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def build_firmware() -> Path:
-    out = REPO / "build" / "bench" / "fw-stream"
-    subprocess.run(["make", "-s", "firmware", "LAW=psa1g40q", f"BUILD={out}"], cwd=REPO, check=True,
-                   capture_output=True)
-    return out
 
 
 def queue_cost(build: Path) -> dict:
@@ -73,6 +68,8 @@ def main(argv=None) -> int:
            "ram_static_firmware": r["ram_static"], "stack_free": r["stack_free"],
            "cycles_max": r["cycles_max"], "wall_s": round(r["wall_s"], 1),
            "sim_s": round(r["sim_s"], 1), **queue_cost(build)}
+    jog, jog_rows = jog_latency.measure(elf)
+    fig["jog"] = jog
     (out / "streaming.json").write_text(json.dumps(fig, indent=2) + "\n")
     rows = [("points streamed / taken", f"{a.points} / {fig['points_taken']} ({'DONE' if r['done'] else 'not done'})"),
             ("motion", f"{fig['duration_s']:.0f} s, control at 200 Hz (psa1g40q)"),
@@ -88,10 +85,11 @@ def main(argv=None) -> int:
             ("flash the queue takes", f"{fig['flash_stream_o_bytes']} B in stream.o (plus its "
                                       "glue in app.c and link.c)"),
             ("firmware static RAM", f"{fig['ram_static_firmware']} B (budget 4096 B)"),
-            ("wall / simulated time", f"{fig['wall_s']} s / {fig['sim_s']} s")]
+            ("wall / simulated time", f"{fig['wall_s']} s / {fig['sim_s']} s")] + jog_rows
     md = ["# Streaming (scout_bench.streaming)", "",
           f"`python -m scout_bench.streaming` (make bench): {a.points} points over "
-          f"{a.minutes:g} minutes streamed into the firmware on the simulated robot.", "",
+          f"{a.minutes:g} minutes streamed into the firmware on the simulated robot; jog: {jog['presses']} "
+          f"{jog_latency.HOW}.", "",
           "| figure | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows]
     if len(d):
         md += ["", f"Depth over time: {len(d)} ACKs, percentiles 1/10/50 of the run: "
