@@ -1,13 +1,14 @@
 """Session fixtures of every suite: each robot is loaded (model derived or read from
 build/cache, then lambdified) once per test session. arm7 costs tens of seconds to lambdify, so
 only the few tests that ask for it pay for it. refmodel.py (tests/model), the independent
-second derivation of the dynamics, is importable from every suite."""
+second derivation of the dynamics, is importable from every suite, and linkfaults.py (one fault in a frame)."""
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "model"))      # refmodel.py
+sys.path.insert(0, str(Path(__file__).resolve().parent))                # linkfaults.py
 
 
 @pytest.fixture(scope="session")

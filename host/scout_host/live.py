@@ -29,7 +29,8 @@ import time
 
 import numpy as np
 
-from .link.contract import CHANNELS, QD_UNIT, Q_UNIT, U_UNIT
+from .link.contract import CHANNELS
+from .record import telemetry_channels
 
 PHASES = ("idle", "approach", "main")     # phase codes on the pipe; anything else is -1
 GROUPS = ("q", "q_des", "u", "speed")     # the telemetry the live view shows, per channel
@@ -59,10 +60,7 @@ def row_from_telemetry(msg, t0: float) -> dict:
     """A SCOUT_TELEMETRY as the live view wants it, for commands without a Recorder
     (`monitor --live` without --log): no trajectory, so no end-effector error."""
     row = {"host_time_s": time.monotonic() - t0, "phase": "idle", "traj_time_ms": msg.traj_time_ms}
-    for g, unit in (("q", Q_UNIT), ("q_des", Q_UNIT), ("u", U_UNIT), ("speed", 1)):
-        src = {"q": msg.q, "q_des": msg.q_des, "u": msg.u, "speed": msg.speed}[g]
-        for c, x in zip(CHANNELS, src):
-            row[f"{g}_{c}"] = float(x) * unit
+    row.update(telemetry_channels(msg))
     return row
 
 

@@ -64,6 +64,17 @@ class Tlog:
             self.fd = None
 
 
+def telemetry_channels(m) -> dict:
+    """A SCOUT_TELEMETRY's per-channel values in SI units, named as telemetry.csv's columns
+    (q_L1, qd_L1, ..., speed_R3): the wire's units (the contract's) applied once, here."""
+    groups = {"q": np.asarray(m.q) * Q_UNIT, "qd": np.asarray(m.qd) * QD_UNIT,
+              "q_des": np.asarray(m.q_des) * Q_UNIT, "u": np.asarray(m.u) * U_UNIT,
+              "pulse_us": np.asarray(m.pulse) * TICK_US,
+              "target_us": np.asarray(m.pulse_target) * TICK_US, "speed": np.asarray(m.speed)}
+    return {f"{g}_{c}": int(x) if g == "speed" else float(x)
+            for g, v in groups.items() for c, x in zip(CHANNELS, v)}
+
+
 class _LineCsv:
     """CSV with a header, one flushed line per row."""
 
@@ -157,12 +168,7 @@ class Recorder:
         row = {"host_time_s": round(self.elapsed(), 4), "phase": self.phase,
                "time_boot_ms": m.time_boot_ms, "traj_time_ms": m.traj_time_ms, "state": m.state,
                "flags": m.flags, "wp_index": m.wp_index, "cycles": m.cycles}
-        groups = {"q": q, "qd": np.asarray(m.qd) * QD_UNIT, "q_des": np.asarray(m.q_des) * Q_UNIT,
-                  "u": np.asarray(m.u) * U_UNIT, "pulse_us": np.asarray(m.pulse) * TICK_US,
-                  "target_us": np.asarray(m.pulse_target) * TICK_US, "speed": np.asarray(m.speed)}
-        for g, v in groups.items():
-            for c, x in zip(CHANNELS, v):
-                row[f"{g}_{c}"] = int(x) if g == "speed" else float(x)
+        row.update(telemetry_channels(m))
         # only while a trajectory runs (RUNNING, HOLD, DONE) does traj_time_ms mean anything: a
         # row after STOP (traj_time 0) would be compared with the trajectory's start
         on_traj = m.state in TRAJ_STATES

@@ -7,6 +7,7 @@ import random
 import pytest
 
 from fwtest import NCH
+from linkfaults import damage
 
 ATTACH, RESET_STATS = 5, 8
 STX = 0xFD
@@ -79,19 +80,8 @@ def test_one_damaged_byte_costs_at_most_its_own_frame(fw, seed):
     hit = set(rng.sample(nonces, 4))
     chunks = []
     for n in nonces:
-        fr = bytearray(command(fw, n))
-        if n in hit:
-            i = rng.randrange(len(fr) - 1)
-            kind = rng.choice(("drop", "flip", "dup", "swap"))
-            if kind == "drop":
-                del fr[i]
-            elif kind == "flip":
-                fr[i] ^= 1 << rng.randrange(8)
-            elif kind == "dup":
-                fr.insert(i, fr[i])
-            else:
-                fr[i], fr[i + 1] = fr[i + 1], fr[i]
-        chunks.append(bytes(fr))
+        fr = command(fw, n)
+        chunks.append(damage(fr, rng) if n in hit else bytes(fr))
         if rng.random() < 0.3:
             chunks.append(bytes(fw.m.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(fw.host)))
     got = []

@@ -7,6 +7,7 @@ import pytest
 
 from scout_host.link import dialect
 from scout_host.link.framing import Framer
+from linkfaults import damage
 
 pytestmark = pytest.mark.usefixtures("dialect_built")
 
@@ -114,19 +115,7 @@ def test_one_damaged_byte_costs_at_most_its_own_frame(m, seed):
     hit = sorted(rng.sample(range(16), 4))
     out = bytearray()
     for k, fr in enumerate(fs):
-        fr = bytearray(fr)
-        if k in hit:
-            i = rng.randrange(len(fr) - 1)
-            kind = rng.choice(("drop", "flip", "dup", "swap"))
-            if kind == "drop":
-                del fr[i]
-            elif kind == "flip":
-                fr[i] ^= 1 << rng.randrange(8)
-            elif kind == "dup":
-                fr.insert(i, fr[i])
-            else:
-                fr[i], fr[i + 1] = fr[i + 1], fr[i]
-        out += fr
+        out += damage(fr, rng) if k in hit else fr
     got = good(framer(m).feed(bytes(out)))
     intact = [x for k, x in enumerate(fs) if k not in hit]
     assert [x for x in got if x in intact] == intact
