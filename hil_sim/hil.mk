@@ -3,10 +3,10 @@
 BUILD ?= build
 HIL_BRIDGE := $(BUILD)/hil/scout-bridge
 HIL_BRIDGE_SRC := $(wildcard hil_sim/bridge/*.c)
-HIL_BRIDGE_HDR := $(wildcard hil_sim/bridge/*.h)
+HIL_BRIDGE_HDR := $(wildcard hil_sim/bridge/*.h) hil_sim/scout_hil/plant.h
 # Recursive (=): pkg-config runs when the recipe does, after `deps` has installed it.
 HIL_CFLAGS = -O2 -std=gnu11 -Wall -Wextra -Werror $(shell pkg-config --cflags simavr)
-HIL_LIBS = $(shell pkg-config --libs simavr) -lutil
+HIL_LIBS = $(shell pkg-config --libs simavr) -lutil -ldl
 
 # From the top Makefile the Debian packages (libsimavr-dev, gcc-avr, ...) are checked first.
 HIL_DEPS := $(if $(DEB_PACKAGES),$(BUILD)/.deps-ok)

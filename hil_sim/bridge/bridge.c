@@ -13,6 +13,7 @@
 #include "options.h"         // bridge_opts_t, options_parse
 #include "wire.h"            // wire_*, put_* / get_*, now_s
 #include "resets.h"          // resets_install, resets_after, resets_inject
+#include "plant_run.h"       // plant_load, plant_run: the plant stepped here
 #include "sim_avr.h"         // avr_make_mcu_by_name, avr_init, avr_run, avr_reset
 #include "sim_elf.h"         // elf_read_firmware, avr_load_firmware
 #include "sim_io.h"          // avr_io_getirq
@@ -124,13 +125,15 @@ static int send_hello(void)
 	return wire_send(MSG_HELLO, n);
 }
 
-static int send_tick_reply(void)
+// A TICK_REPLY's payload, as of now, into p (at most MAX_PAYLOAD bytes). With `take` it takes
+// the marker edges since the last reply that took them and, in stream mode, the UART bytes the
+// firmware sent; without, they wait for a later reply (a RUN's ticks before its last)
+size_t tick_reply(uint8_t *p, int take)
 {
-	uint8_t *p = wire_out();
 	size_t n = 0;
 	avr_t *avr = B.avr;
-	uint32_t n_tx = 0;
-	if (B.uart_mode == UART_STREAM) {
+	uint32_t n_tx = 0, n_mark = take ? B.n_marker_ev : 0;
+	if (B.uart_mode == UART_STREAM && take) {
 		n_tx = ring_used(&B.tx);
 		if (n_tx > TX_PER_REPLY_MAX)
 			n_tx = TX_PER_REPLY_MAX;
@@ -139,8 +142,8 @@ static int send_tick_reply(void)
 	n += put_u8(p + n, (uint8_t)avr->state);
 	n += put_u8(p + n, (uint8_t)B.led_level);
 	n += put_u8(p + n, (uint8_t)B.n_reset_ev);
-	n += put_u8(p + n, 0);
-	n += put_u16(p + n, (uint16_t)B.n_marker_ev);
+	n += put_u8(p + n, B.tx_frame_ends != B.tx_frame_ends_tick);    // TICK_REPLY.frame_end
+	n += put_u16(p + n, (uint16_t)n_mark);
 	n += put_u16(p + n, (uint16_t)n_tx);
 	n += put_u32(p + n, B.markers_lost + B.resets_lost);
 	for (int i = 0; i < N_SERVO; i++) {
@@ -169,14 +172,16 @@ static int send_tick_reply(void)
 		n += put_u8(p + n, B.reset_ev[i].kind);
 		n += put_u8(p + n, B.reset_ev[i].mcusr);
 	}
-	for (uint32_t i = 0; i < B.n_marker_ev; i++) {
+	for (uint32_t i = 0; i < n_mark; i++) {
 		n += put_u64(p + n, B.marker_ev[i].cycle);
 		n += put_u8(p + n, B.marker_ev[i].index);
 		n += put_u8(p + n, B.marker_ev[i].level);
 	}
+	if (take)
+		B.n_marker_ev = 0;
 	for (uint32_t i = 0; i < n_tx; i++)
 		p[n++] = ring_get(&B.tx);
-	return wire_send(MSG_TICK_REPLY, n);
+	return n;
 }
 
 // --pace: hold each reply until wall time catches up with simulated time / pace. The clock
@@ -209,66 +214,89 @@ static void pace_to_wall(void)
 		;
 }
 
-// One TICK: set the ADC, take host bytes, (optionally) reset at an instant, run, answer.
-static int do_tick(size_t len, avr_cycle_count_t *nominal)
+void tick_pace(void)
 {
-	if (len < 22) {
-		wire_error("TICK payload shorter than 22 bytes");
-		return -1;
-	}
-	uint32_t cycles = get_u32(payload);
-	uint32_t reset_at = get_u32(payload + 4);
-	uint32_t reset_kind = 0;
-	uint16_t n_uart = get_u16(payload + 20);
+	if (O.pace > 0)
+		pace_to_wall();
+}
+
+// One tick: the ADC at mv (mV), host bytes (stream mode), optionally a reset reset_at cycles
+// in (NO_RESET: none; bits 24..31 the INJECT_* kind), `cycles` cycles run. Checked by callers.
+static avr_cycle_count_t nominal;      // where the ticks so far end (a reset does not move it)
+void tick_run(const uint16_t *mv, const uint8_t *uart, size_t n_uart, uint32_t reset_at,
+	      uint32_t cycles)
+{
+	double t0 = now_s();
+	uint32_t reset_kind = reset_at >> 24;
+	reset_at = reset_at == NO_RESET ? NO_RESET : reset_at & 0x00FFFFFFu;
+	pins_tick_begin(&B);
+	B.n_reset_ev = 0;
+	B.tx_frame_ends_tick = B.tx_frame_ends;
+	if (board_port_opened(&B) > 0)     // a client opened the pty: the DTR auto-reset, now
+		resets_inject(O.run_cycle_limit, INJECT_PORT_OPEN);
+	for (int i = 0; i < N_ADC; i++)
+		avr_raise_irq(adc_irq[i], mv[i] > 5000 ? 5000 : mv[i]);
+	if (B.uart_mode == UART_STREAM)
+		uart_host_bytes(&B, uart, n_uart);
+	else
+		uart_pty_pull(&B);
+	uart_feed(&B);
+	avr_cycle_count_t start = nominal;
+	nominal = start + cycles;
 	if (reset_at != NO_RESET) {
-		reset_kind = reset_at >> 24;     // bits 24..31: INJECT_*
-		reset_at &= 0x00FFFFFFu;
-		if (reset_kind >= INJECT_KINDS) {
-			wire_error("TICK reset kind (reset_at bits 24..31) must be 0..4");
-			return -1;
-		}
+		run_until(start + reset_at);
+		resets_inject(O.run_cycle_limit, reset_kind);
+		uart_feed(&B);
+	}
+	run_until(nominal);
+	uart_feed(&B);
+	if (B.uart_mode == UART_PTY)
+		uart_pty_push(&B);
+	st.ticks++;
+	st.sim += now_s() - t0;
+}
+
+// A TICK's fields checked (the same rules bind a RUN's first tick): 0, or -1 with ERROR sent
+int tick_check(uint32_t cycles, uint32_t reset_at, size_t n_uart)
+{
+	if (reset_at != NO_RESET && (reset_at >> 24) >= INJECT_KINDS) {
+		wire_error("TICK reset kind (reset_at bits 24..31) must be 0..4");
+		return -1;
 	}
 	if (cycles == 0 || cycles > MAX_TICK_CYCLES) {
 		wire_error("TICK length must be 1..16000000 cycles");
 		return -1;
 	}
-	if (reset_at != NO_RESET && reset_at >= cycles) {
+	if (reset_at != NO_RESET && (reset_at & 0x00FFFFFFu) >= cycles) {
 		wire_error("TICK reset_at must be below the tick length (or 0xFFFFFFFF)");
-		return -1;
-	}
-	if ((size_t)22 + n_uart != len) {
-		wire_error("TICK payload length does not match its UART byte count");
 		return -1;
 	}
 	if (n_uart && B.uart_mode != UART_STREAM) {
 		wire_error("TICK carries UART bytes but the bridge runs with --uart pty");
 		return -1;
 	}
-	pins_tick_begin(&B);
-	B.n_reset_ev = 0;
-	if (board_port_opened(&B) > 0)     // a client opened the pty: the DTR auto-reset, now
-		resets_inject(O.run_cycle_limit, INJECT_PORT_OPEN);
-	for (int i = 0; i < N_ADC; i++) {
-		uint16_t mv = get_u16(payload + 8 + 2 * i);
-		avr_raise_irq(adc_irq[i], mv > 5000 ? 5000 : mv);
+	return 0;
+}
+
+static int do_tick(size_t len)
+{
+	if (len < TICK_HEAD_BYTES) {
+		wire_error("TICK payload shorter than 22 bytes");
+		return -1;
 	}
-	if (B.uart_mode == UART_STREAM)
-		uart_host_bytes(&B, payload + 22, n_uart);
-	else
-		uart_pty_pull(&B);
-	uart_feed(&B);
-	avr_cycle_count_t start = *nominal;
-	*nominal = start + cycles;
-	if (reset_at != NO_RESET) {
-		run_until(start + reset_at);
-		resets_inject(O.run_cycle_limit, reset_kind);
-		uart_feed(&B);
+	uint32_t cycles = get_u32(payload), reset_at = get_u32(payload + 4);
+	uint16_t n_uart = get_u16(payload + 20);
+	if ((size_t)TICK_HEAD_BYTES + n_uart != len) {
+		wire_error("TICK payload length does not match its UART byte count");
+		return -1;
 	}
-	run_until(*nominal);
-	uart_feed(&B);
-	if (B.uart_mode == UART_PTY)
-		uart_pty_push(&B);
-	return send_tick_reply();
+	if (tick_check(cycles, reset_at, n_uart) < 0)
+		return -1;
+	uint16_t mv[N_ADC];
+	for (int i = 0; i < N_ADC; i++)
+		mv[i] = get_u16(payload + 8 + 2 * i);
+	tick_run(mv, payload + TICK_HEAD_BYTES, n_uart, reset_at, cycles);
+	return wire_send(MSG_TICK_REPLY, tick_reply(wire_out(), 1));
 }
 
 static int do_peek(size_t len)
@@ -401,7 +429,8 @@ int main(int argc, char **argv)
 		return 1;
 
 	int rc = 0;
-	avr_cycle_count_t nominal = avr->cycle, c0 = avr->cycle;
+	avr_cycle_count_t c0 = avr->cycle;
+	nominal = avr->cycle;
 	double t0 = now_s();
 	uint8_t hdr[4];
 	while (!stop_requested) {
@@ -411,14 +440,14 @@ int main(int argc, char **argv)
 		size_t len = get_u16(hdr + 2);
 		if (wire_read(payload, len) < 0)
 			break;
-		double ts = now_s();
-		st.wait += ts - tw;
+		st.wait += now_s() - tw;
 		if (hdr[0] == MSG_TICK) {
-			if (do_tick(len, &nominal) < 0) { rc = 1; break; }
-			st.ticks++;
-			st.sim += now_s() - ts;
-			if (O.pace > 0)
-				pace_to_wall();
+			if (do_tick(len) < 0) { rc = 1; break; }
+			tick_pace();
+		} else if (hdr[0] == MSG_RUN) {
+			if (plant_run(payload, len) < 0) { rc = 1; break; }
+		} else if (hdr[0] == MSG_PLANT) {
+			if (plant_load(payload, len) < 0) { rc = 1; break; }
 		} else if (hdr[0] == MSG_PEEK) {
 			if (do_peek(len) < 0) { rc = 1; break; }
 		} else if (hdr[0] == MSG_PACE) {

@@ -96,6 +96,11 @@ typedef struct {
 	ring_t tx;                   // firmware -> host, not yet delivered
 	int feeding;                 // re-entrancy guard of uart_feed()
 	uint32_t tx_total, rx_fed_total, rx_dropped_total, tx_dropped_total;
+	// the firmware's bytes cut into MAVLink frames by their length fields (uart_link.c): a RUN
+	// stops after a tick that ended a frame or sent a byte outside one, when the host acts
+	struct { uint32_t pos, len; uint8_t stx; } tx_frame;
+	uint32_t tx_frame_ends;      // frames ended, and bytes outside a frame, so far
+	uint32_t tx_frame_ends_tick; // its value when the current tick began
 	int pty_master, pty_slave;
 	char pty_name[128];
 } bridge_t;
@@ -128,5 +133,12 @@ void uart_feed(bridge_t *b);
 void uart_pty_pull(bridge_t *b);
 void uart_pty_push(bridge_t *b);
 void uart_host_bytes(bridge_t *b, const uint8_t *p, size_t n);
+
+// One tick and its reply (bridge.c), for the TICK message and for RUN's ticks (plant_run.c)
+int tick_check(uint32_t cycles, uint32_t reset_at, size_t n_uart);
+void tick_run(const uint16_t *mv, const uint8_t *uart, size_t n_uart, uint32_t reset_at,
+	      uint32_t cycles);
+size_t tick_reply(uint8_t *p, int take_tx);   // at most MAX_PAYLOAD bytes
+void tick_pace(void);                   // after a tick's reply: wait for the wall clock (--pace)
 
 #endif

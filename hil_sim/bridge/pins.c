@@ -127,5 +127,4 @@ void pins_tick_begin(bridge_t *b)
 {
 	for (int i = 0; i < N_SERVO; i++)
 		b->servo[i].n_new = 0;
-	b->n_marker_ev = 0;
 }

@@ -10,11 +10,15 @@
 #define MSG_PEEK 0x02
 #define MSG_QUIT 0x03
 #define MSG_PACE 0x04
+#define MSG_PLANT 0x05           // load the plant library and its plant_t: the bridge steps it
+#define MSG_RUN 0x06             // up to n ticks, the plant stepped between them by the bridge
 // message types: bridge -> plant
 #define MSG_HELLO 0x81
 #define MSG_TICK_REPLY 0x82
 #define MSG_PEEK_REPLY 0x83
 #define MSG_BYE 0x84
+#define MSG_PLANT_REPLY 0x85
+#define MSG_RUN_REPLY 0x86
 #define MSG_ERROR 0x8F
 
 #define N_SERVO 6                // 3 joints per arm, 2 arms: left j1..3, right j1..3
@@ -23,6 +27,11 @@
 #define MAX_PAYLOAD 65535        // u16 length field
 #define TICK_HEAD_BYTES 22       // a TICK's fixed part: the rest of its payload is UART bytes
 #define NO_RESET 0xFFFFFFFF      // TICK.reset_at: no reset this tick
+#define TICK_REPLY_FIXED 124     // a TICK_REPLY without events or UART bytes
+#define RUN_HEAD_BYTES 32        // a RUN's fixed part, before the plant's state
+#define RUN_RECORD 1             // RUN.flags: a row per tick in the reply
+#define RUN_UNTIL_FRAME 2        // RUN.flags: stop after a tick that ends a firmware MAVLink frame
+#define PLANT_PATH_MAX 4096      // PLANT: a library path's length at most
 
 // TICK_REPLY servo flags
 #define SERVO_ATTACHED 1         // pulsing: the last pulse ended within the attach window

@@ -78,6 +78,7 @@ void resets_after(avr_cycle_count_t run_cycle_limit)
 	resets_strict_level_trigger_off(avr);
 	avr->run_cycle_limit = run_cycle_limit;   // avr_cycle_timer_reset put back 1
 	uart_clear_flags(&B);
+	B.tx_frame.pos = 0;          // a frame cut by the reset: the next byte starts afresh
 	if (B.n_reset_ev >= RESET_EVENTS_MAX) {
 		B.resets_lost++;
 		return;

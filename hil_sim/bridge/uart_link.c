@@ -14,12 +14,39 @@ DEFINE_FIFO(uint16_t, uart_fifo);  // the accessors of simavr's UART receive FIF
 
 static avr_uart_t *uart0(bridge_t *b) { return (avr_uart_t *)b->uart; }
 
+// Where the firmware's byte stream is in its MAVLink framing: v1 (0xFE) frames are 8 + LEN
+// bytes, v2 (0xFD) 12 + LEN, 13 more when INCOMPAT_FLAGS says signed. Only the frame lengths
+// are read (no CRC): it decides when a RUN hands the bytes over, never what they are.
+static void tx_frame_scan(bridge_t *b, uint8_t c)
+{
+	typeof(b->tx_frame) *f = &b->tx_frame;
+	if (f->pos == 0) {
+		if (c == 0xFD || c == 0xFE) {
+			f->stx = c;
+			f->pos = 1;
+			f->len = 0;
+		} else
+			b->tx_frame_ends++;
+		return;
+	}
+	f->pos++;
+	if (f->pos == 2)
+		f->len = (f->stx == 0xFE ? 8u : 12u) + c;
+	else if (f->pos == 3 && f->stx == 0xFD && (c & 1))
+		f->len += 13;
+	if (f->len && f->pos >= f->len) {
+		f->pos = 0;
+		b->tx_frame_ends++;
+	}
+}
+
 // The firmware wrote UDR0 with the transmitter on.
 static void uart_out(avr_irq_t *irq, uint32_t value, void *param)
 {
 	(void)irq;
 	bridge_t *b = param;
 	b->tx_total++;
+	tx_frame_scan(b, (uint8_t)value);
 	if (ring_free(&b->tx) == 0) {
 		b->tx_dropped_total++;
 		return;

@@ -46,7 +46,8 @@ ACT_MODES = {k.lower(): v for k, v in contract().params_by_name()["ACT_MODE"].va
 # run_line sets this one explicitly so the study's experiment stays reproducible; a caller's
 # params (e.g. {"CTRL_PERIOD_MS": 5}) override it.
 STUDY_PERIOD_MS = 50
-PTY_POLL_S = 0.002      # over the pty: the longest read of the run loop (stream: one tick)
+PTY_POLL_S = 0.002      # over the pty: the longest read of the run loop
+STREAM_POLL_S = 0.05    # over the stream port: the longest wait for a frame
 # The script's own timing is part of the experiment: its errors depend on the instant of START
 # within the servos' 20 ms frame (by up to ~5 mm of peak error), and START comes when the
 # upload is done. The script waits this long after the firmware is heard (the host's first
@@ -132,17 +133,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
                 damping_scale=damping_scale, flexible=flexible, pace=pace, **sim_kw)
     res = Result(case, payload)
     sim = run.sim
-    grasp = sim.grasp
-    force_log = []
-
-    user_hook = on_reply
-
-    def hook(s, r):
-        if grasp is not None and s.k % 5 == 0:
-            force_log.append((s.t, *grasp.forces_and_drift(s.plant)))
-        if user_hook is not None:
-            user_hook(s, r)
-    sim.on_reply = hook
+    sim.on_reply = on_reply      # None: the plant runs in the bridge between firmware frames
     link = log = None
     try:
         if uart == "stream":
@@ -166,7 +157,11 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
         t_start = link.now()
         res.events["start"] = sim.t
         end = t_start + DURATION + settle
-        poll_s = 0.0 if uart == "stream" else PTY_POLL_S
+        # on the stream port a poll waits until a frame comes (or the next heartbeat, or the
+        # end): the simulation runs in RUNs between them. Per tick when something below must
+        # be checked every tick.
+        per_tick = stop_heartbeats_at is not None or reset_at is not None or after_start
+        poll_s = (0.0 if per_tick else STREAM_POLL_S) if uart == "stream" else PTY_POLL_S
         while link.now() < end:
             now = link.now() - t_start
             if stop_heartbeats_at is not None and now >= stop_heartbeats_at and link.heartbeats:
@@ -185,7 +180,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
                 res.events["reset"] = c / sim.bridge.f_cpu
             if after_start:
                 after_start(link, now)
-            link.poll(poll_s)
+            link.poll(min(poll_s, end - link.now()))
         res.events["end"] = sim.t
     finally:
         res.sim_s = sim.t
@@ -204,6 +199,7 @@ def run_line(elf=None, *, case: str = "one", payload: float = 0.09, servo_set: s
     res.tel = ta
     rec = sim.record.arrays()
     res.rec = rec
+    force_log = _force_log(sim, rec)
     if log.statuses:
         res.cycles_max = int(log.statuses[-1].cycles_max)
         res.overruns = int(log.statuses[-1].overruns)
@@ -288,6 +284,17 @@ def _evaluate(res, sim, robot, ta, rec, arms, force_log, fail_peak, fail_final, 
             res.load_share = [round(float(x), 4) for x in (fz / tot).mean(axis=0)]
         res.rec["grasp_t"], res.rec["grasp_F"], res.rec["grasp_drift"] = tf, F, D
     res.ok = bool(res.done and res.peak_err_true < fail_peak and res.final_err < fail_final)
+
+
+def _force_log(sim, rec) -> list:
+    """(t, F, drift) of the grasp every 5th tick, from the recorded plant states."""
+    if sim.grasp is None:
+        return []
+    out = []
+    for i in range(4, len(rec["t"]), 5):           # tick k = i + 1, k % 5 == 0
+        out.append((rec["t"][i], *sim.grasp.forces_and_drift_at(sim.plant, rec["q"][i],
+                                                                 rec["qd"][i], rec["xo"][i])))
+    return out
 
 
 def _boot_time(sim, t_rx, time_boot_ms) -> float:

@@ -171,6 +171,29 @@ def timed_run(elf, **kw) -> dict:
     return out
 
 
+def median_run(elf, period_ms: int, **kw) -> dict:
+    """timed_run of the 3 s two-arm run, REPEATS times: the median row, with every figure."""
+    rows = [timed_run(elf, case="both", payload=0.3, settle=1.0,
+                      params={"CTRL_PERIOD_MS": period_ms}, **kw) for _ in range(REPEATS)]
+    rows.sort(key=lambda r: r["x_real_time"])
+    med = dict(rows[len(rows) // 2])
+    med["x_real_time_all"] = [r["x_real_time"] for r in rows]
+    return med
+
+
+class competing_process:
+    """One other CPU-bound process on the machine for the duration (a Python busy loop)."""
+
+    def __enter__(self):
+        self.p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        time.sleep(0.2)
+        return self
+
+    def __exit__(self, *exc):
+        self.p.kill()
+        self.p.wait()
+
+
 # The 3 s two-arm run on: the firmware a user flashes at its own rate (the goal's row), the same
 # firmware at the study's rate, and the study's law and rate. Each timed REPEATS times (median).
 SPEED_RUNS = (("product", "psa1g40q", 5, "the default firmware (LAW=psa1g40q) at its 200 Hz"),
@@ -217,12 +240,19 @@ def speed(elf) -> dict:
         if not info["built"]:
             res["runs"][key] = {"what": what, "error": info.get("error")}
             continue
-        rows = [timed_run(e, case="both", payload=0.3, settle=1.0,
-                          params={"CTRL_PERIOD_MS": period}) for _ in range(REPEATS)]
-        rows.sort(key=lambda r: r["x_real_time"])
-        med = dict(rows[len(rows) // 2])
+        med = median_run(e, period)
+        with competing_process():
+            loaded = median_run(e, period)
+        # the plant in the Python process, tick by tick (an on_reply hook asks for every tick)
+        per_tick = median_run(e, period, on_reply=lambda s, r: None)
         med.update(what=what, law=law, period_ms=period, elf=str(e),
-                   x_real_time_all=[r["x_real_time"] for r in rows])
+                   x_real_time_loaded=loaded["x_real_time"],
+                   x_real_time_loaded_all=loaded["x_real_time_all"],
+                   loaded_over_idle=round(loaded["x_real_time"] / med["x_real_time"], 2),
+                   of_bridge_ceiling_pct=round(100 * med["x_real_time"]
+                                               / med["x_real_time_if_bridge_alone_on_a_core"], 1),
+                   x_real_time_per_tick=per_tick["x_real_time"],
+                   python_cpu_us_per_tick_per_tick=per_tick["python_cpu_us_per_tick"])
         res["runs"][key] = med
     # where the product firmware's awake cycles go (the bridge's --profile; slower, not timed)
     product = res["runs"]["product"]

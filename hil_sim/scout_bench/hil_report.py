@@ -133,6 +133,15 @@ def markdown(res: dict) -> str:
                   f"| same run, bound by each side alone on its own core (Python: at least) | bridge "
                   f"{r['x_real_time_if_bridge_alone_on_a_core']} x, "
                   f"Python {r['x_real_time_if_python_alone_on_a_core']} x |"]
+            if "x_real_time_loaded" in r:
+                L += [f"| same run beside one other CPU-bound process (measured in the same bench "
+                      f"run) / its ratio to the idle figure | **{r['x_real_time_loaded']} x** "
+                      f"(median of {r['x_real_time_loaded_all']}) / {r['loaded_over_idle']} |",
+                      f"| same run idle, against the bridge's own ceiling (the bridge alone on a "
+                      f"core, above) | {r['of_bridge_ceiling_pct']} % |",
+                      f"| same run with the plant in the Python process, tick by tick (as before "
+                      f"the plant ran in the bridge) / its Python CPU per tick | "
+                      f"{r['x_real_time_per_tick']} x / {r['python_cpu_us_per_tick_per_tick']} us |"]
             if "firmware_awake_pct" in r:
                 L += [f"| same run, firmware awake (not in idle sleep) / awake cycles simulated per "
                       f"second of bridge simulating time | {r['firmware_awake_pct']} % / "
@@ -162,20 +171,21 @@ def markdown(res: dict) -> str:
             L += [""]
         r = sp.get("runs", {}).get("product", {})
         if "firmware_awake_pct" in r:
-            L += ["What bounds the speed: two processes in lockstep, one 1 ms tick per round trip, "
-                  "each on its own core. The bridge (simavr) executes every cycle the firmware is "
-                  "awake (asleep, simulated time jumps to the next event); the Python side steps the "
-                  "plant, the pots and the host client. In the product run the firmware is awake "
+            L += ["What bounds the speed: the bridge (simavr) executes every cycle the firmware "
+                  "is awake (asleep, simulated time jumps to the next event) and, between the "
+                  "ticks, steps the plant itself: the Python process's own compiled plant library "
+                  "(plant_rhs.c, plant_tick.c), loaded by the bridge, the same bits as stepped in "
+                  "Python (tests/hil/test_hil_run.py). The Python side exchanges one RUN per "
+                  "firmware frame the host must see (stream mode) instead of one message per 1 ms "
+                  "tick, so the bridge alone sets the pace and a competing process takes the other "
+                  "core, not this one's. In the product run the firmware is awake "
                   f"{r['firmware_awake_pct']} % = {16 * r['firmware_awake_pct'] / 100:.1f} M cycles "
                   f"per simulated second, which simavr 1.6 executes at ~{r['awake_MHz_per_bridge_cpu']} "
                   f"MHz here: the bridge alone would reach "
-                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x, the Python side alone "
-                  f"{r['x_real_time_if_python_alone_on_a_core']} x; the slower of the two sets the "
-                  "pace. The bridge lets simavr run up to 10^6 cycles per call (its default is one "
-                  "instruction: the per-call overhead was half the bridge's time; a test checks the "
-                  "replies are byte-identical either way) and both sides poll a few hundred "
-                  "microseconds before sleeping on the pipe (a woken process starts tens of "
-                  "microseconds late, twice per tick).", ""]
+                  f"{r['x_real_time_if_bridge_alone_on_a_core']} x (its ceiling). The bridge lets "
+                  "simavr run up to 10^6 cycles per call (its default is one instruction: the "
+                  "per-call overhead was half the bridge's time; a test checks the replies are "
+                  "byte-identical either way).", ""]
         pp = sp.get("profile_product")
         if pp:
             L += [f"Where the product firmware's awake cycles go (`python -m scout_bench.profile`, "

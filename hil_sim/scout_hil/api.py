@@ -34,6 +34,7 @@ from .sim import HilSim
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_ELF = REPO / "build" / "firmware" / "scout.elf"
 DEFAULT_FLASH = REPO / "build" / "hil" / "mega2560.flash"   # board="stock": the board's flash
+PTY_RUN_TICKS = 20      # pty mode: ticks per RUN (the bridge serves the pty in between)
 
 
 class SimSerial:
@@ -58,11 +59,12 @@ class SimSerial:
         """Simulated seconds since the start."""
         return self.sim.t
 
-    def tick(self) -> None:
-        """Advance one lockstep tick, carrying what was written."""
+    def tick(self, n: int = 1) -> None:
+        """Advance one lockstep tick, carrying what was written; with n > 1 up to n ticks in
+        one exchange, ending early at the first that brings firmware bytes (HilSim.run_ticks)."""
         out = bytes(self._tx)
         self._tx.clear()
-        r = self.sim.step(out)
+        r = self.sim.run_ticks(n, out) if n > 1 else self.sim.step(out)
         if r.uart_out:
             self._rx += r.uart_out
             self.rx_log += r.uart_out
@@ -75,7 +77,7 @@ class SimSerial:
     def advance(self, seconds: float) -> None:
         end = self.sim.k + max(1, int(round(seconds / self.sim.dt)))
         while self.sim.k < end:
-            self.tick()
+            self.tick(end - self.sim.k)
 
     # -- pyserial subset --------------------------------------------------------------------
     @property
@@ -94,11 +96,11 @@ class SimSerial:
     def read(self, size: int = 1) -> bytes:
         if self.timeout is None:
             while len(self._rx) < size:
-                self.tick()
+                self.tick(self.sim.batch_max)
         elif not self._rx or len(self._rx) < size:
             end = self.sim.k + max(1, int(round(self.timeout / self.sim.dt)))
             while len(self._rx) < size and self.sim.k < end:
-                self.tick()
+                self.tick(end - self.sim.k)
         out = bytes(self._rx[:size])
         del self._rx[:size]
         return out
@@ -118,7 +120,7 @@ class SimSerial:
         if not self._rx:
             end = self.sim.k + max(1, math.ceil(timeout / self.sim.dt - 1e-6))
             while not self._rx and self.sim.k < end:
-                self.tick()
+                self.tick(end - self.sim.k)
         return self.read_all()
 
     def close(self) -> None:
@@ -179,8 +181,7 @@ class HilRun:
         b = self.sim.bridge
         pace = b.pace
         b.set_pace(0.0)
-        for _ in range(int(round(seconds / self.sim.dt))):
-            self.sim.step()
+        self.sim.run(seconds)
         b.set_pace(pace)
 
     # -- the loop in a child process (process=True) -------------------------------------------
@@ -253,9 +254,12 @@ class HilRun:
         shared = getattr(self, "_shared_t", None)
         try:
             while not self._stopping():
-                if self.stop_at is not None and self.sim.t >= self.stop_at - 1e-9:
-                    break
-                r = self.sim.step()
+                n = PTY_RUN_TICKS
+                if self.stop_at is not None:
+                    n = min(n, math.ceil((self.stop_at - self.sim.t) / self.sim.dt - 1e-6))
+                    if n <= 0:
+                        break
+                r = self.sim.run_ticks(n, until_frame=False)   # the host is on the pty
                 if shared is not None:
                     shared.value = self.sim.t
                 if self.client_timeout > 0:

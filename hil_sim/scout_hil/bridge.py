@@ -27,16 +27,21 @@ def read_protocol_h(path: Path = PROTOCOL_H) -> dict[str, int]:
 
 _P = read_protocol_h()
 # message types
-TICK, PEEK, QUIT, PACE = (_P[f"MSG_{n}"] for n in ("TICK", "PEEK", "QUIT", "PACE"))
-HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR = (
-    _P[f"MSG_{n}"] for n in ("HELLO", "TICK_REPLY", "PEEK_REPLY", "BYE", "ERROR"))
+TICK, PEEK, QUIT, PACE, PLANT, RUN = (_P[f"MSG_{n}"] for n in ("TICK", "PEEK", "QUIT", "PACE",
+                                                                "PLANT", "RUN"))
+HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR, PLANT_REPLY, RUN_REPLY = (
+    _P[f"MSG_{n}"] for n in ("HELLO", "TICK_REPLY", "PEEK_REPLY", "BYE", "ERROR", "PLANT_REPLY",
+                             "RUN_REPLY"))
+RUN_HEAD_BYTES, RUN_RECORD, RUN_UNTIL_FRAME, TICK_REPLY_FIXED = (
+    _P[n] for n in ("RUN_HEAD_BYTES", "RUN_RECORD", "RUN_UNTIL_FRAME", "TICK_REPLY_FIXED"))
 
 PROTO_VERSION = _P["PROTO_VERSION"]
 N_SERVO = _P["N_SERVO"]
 N_ADC = _P["N_ADC"]
 NO_RESET = _P["NO_RESET"]
 MAX_TICK_CYCLES = _P["MAX_TICK_CYCLES"]
-MAX_UART_PER_TICK = _P["MAX_PAYLOAD"] - _P["TICK_HEAD_BYTES"]
+MAX_PAYLOAD = _P["MAX_PAYLOAD"]
+MAX_UART_PER_TICK = MAX_PAYLOAD - _P["TICK_HEAD_BYTES"]
 
 # servo flags
 ATTACHED, PIN_HIGH, TRUNCATED, EVER = (
@@ -59,6 +64,7 @@ _HDR = struct.Struct("<BBH")
 _TICK = struct.Struct("<II6HH")
 _FIXED = struct.Struct("<QBBBBHHI" + "QIBB" * N_SERVO + "5I")   # head, servos, UART counters
 _EVENT = struct.Struct("<QBB")
+_RUN = struct.Struct("<IIIHBBdII")
 
 SPIN_S = 200e-6     # how long _fill polls for a reply before it sleeps (wall time only)
 
@@ -99,6 +105,8 @@ class TickReply(NamedTuple):
     resets: tuple[tuple[int, int, int], ...]     # (cycle, kind, MCUSR)
     markers: tuple[tuple[int, int, int], ...]    # (cycle, marker index, level)
     uart_out: bytes                              # stream mode: bytes the firmware sent
+    frame_end: int = 0     # 1: in this tick the firmware ended a MAVLink frame or sent a byte
+                           # outside one (what a RUN stops at: PROTOCOL.md "RUN")
 
     def width_us(self, i: int, f_cpu: int = 16_000_000) -> float:
         return self.servos[i].width_cycles * 1e6 / f_cpu
@@ -119,7 +127,7 @@ def parse_stats(log: str) -> dict:
 
 def parse_tick_reply(p) -> TickReply:
     f = _FIXED.unpack_from(p, 0)
-    cycle, state, led, n_res, _, n_mark, n_tx, lost = f[:8]
+    cycle, state, led, n_res, frame_end, n_mark, n_tx, lost = f[:8]
     new = tuple.__new__
     servos = (new(ServoReading, f[8:12]), new(ServoReading, f[12:16]), new(ServoReading, f[16:20]),
               new(ServoReading, f[20:24]), new(ServoReading, f[24:28]), new(ServoReading, f[28:32]))
@@ -132,7 +140,7 @@ def parse_tick_reply(p) -> TickReply:
     if off + n_tx != len(p):
         raise BridgeError(f"TICK_REPLY of {len(p)} bytes, expected {off + n_tx}")
     return TickReply(cycle, state, led, lost, servos, *f[32:37], resets, markers,
-                     bytes(p[off:off + n_tx]))
+                     bytes(p[off:off + n_tx]), frame_end)
 
 
 class Bridge:
@@ -366,6 +374,42 @@ class Bridge:
              reset_at: int | None = None, reset_kind: str = "pin") -> TickReply:
         self.send_tick(adc_mv, cycles, uart_in, reset_at, reset_kind)
         return self.recv_reply()
+
+    # -- the plant in the bridge (PROTOCOL.md "PLANT", "RUN") ------------------------------
+    def load_plant(self, lib: str, dyn: str, kin: str, plant_t: bytes) -> None:
+        """Hand the bridge the plant library (plant_rhs.c + plant_tick.c), the model's and the
+        kinematics' libraries (kin "" for none) and the plant's plant_t, to step it itself."""
+        if self._inflight:
+            raise BridgeError("PLANT with a tick in flight")
+        body = b"".join(struct.pack("<H", len(x)) + x for x in
+                        (os.fsencode(lib), os.fsencode(dyn), os.fsencode(kin)))
+        body += struct.pack("<I", len(plant_t)) + plant_t
+        self._write(_HDR.pack(PLANT, 0, len(body)) + body)
+        t, _ = self._read_msg()
+        if t != PLANT_REPLY:
+            raise BridgeError(f"expected PLANT_REPLY, got type {t:#x}")
+
+    def run(self, n: int, cycles: int, reset_word: int, uart_in: bytes, flags: int,
+            dt: float, substeps: int, state: np.ndarray, noise: np.ndarray) -> bytes:
+        """Up to n ticks with the plant stepped by the bridge from `state` (PROTOCOL.md "RUN";
+        flags RUN_RECORD, RUN_UNTIL_FRAME): returns the RUN_REPLY payload; the last tick's
+        TICK_REPLY is then in flight."""
+        if self._inflight:
+            raise BridgeError("RUN with a tick in flight")
+        body = _RUN.pack(n, cycles, reset_word, len(uart_in), flags, 0, dt, substeps, 0)
+        body += np.ascontiguousarray(state, dtype="<f8").tobytes()
+        body += np.ascontiguousarray(noise, dtype="<f8").tobytes() + bytes(uart_in)
+        if len(body) > MAX_PAYLOAD:
+            raise ValueError(f"RUN of {n} ticks exceeds a message")
+        self._write(_HDR.pack(RUN, 0, len(body)) + body)
+        t, p = self._read_msg()
+        if t != RUN_REPLY:
+            raise BridgeError(f"expected RUN_REPLY, got type {t:#x}")
+        if self.log is not None:
+            self.log += p
+        self._inflight = 1
+        self._drain_stderr()
+        return p
 
     def set_pace(self, pace: float) -> None:
         """x real time from the next TICK on (0 = flat out); the pacing clock restarts there."""

@@ -73,21 +73,30 @@ class GraspedObject:
         return np.concatenate([vo, acc]), F
 
     # -- reporting ---------------------------------------------------------------------------
-    def _pv(self, plant):
+    def _pv(self, plant, q, qd):
+        """End-effector positions and velocities (arms, 3) at joint state q, qd (all arms)."""
         kin = getattr(getattr(plant, "_c", None), "_kin", None)
         if kin is not None:                         # the compiled kinematics (kin.py)
-            kin.q.ravel()[:] = plant._x[:plant.N]
-            kin.qd.ravel()[:] = plant._x[plant.npos:plant.npos + plant.N]
+            kin.q.ravel()[:] = q
+            kin.qd.ravel()[:] = qd
             kin.update()
             return kin.p.copy(), kin.v.copy()
-        p = plant.ee_positions()
-        v = np.array([a.robot.jacobian(a.q)[:3] @ a.qd for a in plant.arms])
+        n = plant.n
+        p = plant.ee_positions(q)
+        v = np.array([a.robot.jacobian(q[i * n:(i + 1) * n])[:3] @ qd[i * n:(i + 1) * n]
+                      for i, a in enumerate(plant.arms)])
         return p, v
 
     def forces_and_drift(self, plant) -> tuple[np.ndarray, np.ndarray]:
         """F_a (arms, 3) and |p_o + r_a - p_a| per arm (m) at the plant's current state."""
-        p, v = self._pv(plant)
-        po, vo = (plant.xo[:3], plant.xo[3:6]) if self.m > 0 else self._balance(p, v)
+        return self.forces_and_drift_at(plant, plant._x[:plant.N],
+                                        plant._x[plant.npos:plant.npos + plant.N], plant.xo)
+
+    def forces_and_drift_at(self, plant, q, qd, xo) -> tuple[np.ndarray, np.ndarray]:
+        """forces_and_drift at a recorded state: joint angles and speeds q, qd of every arm,
+        the object's state xo (HilSim.Record's q, qd, xo of one tick)."""
+        p, v = self._pv(plant, q, qd)
+        po, vo = (xo[:3], xo[3:6]) if self.m > 0 else self._balance(p, v)
         gap = po + self.r - p
         return self.K * gap + self.D * (vo - v), np.linalg.norm(gap, axis=1)
 

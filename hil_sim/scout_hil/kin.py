@@ -72,7 +72,9 @@ class Kinematics:
     def __init__(self, robot, bases):
         self.n = robot.n
         self.A = len(bases)
-        self._fn = _library(robot).scout_kin_many
+        lib = _library(robot)
+        self.path = lib._name           # the library file (scout-bridge loads it too)
+        self._fn = lib.scout_kin_many
         self._fn.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 6
         self._fn.restype = None
         A, n = self.A, self.n

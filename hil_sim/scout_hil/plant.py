@@ -270,6 +270,9 @@ class Plant:
         return out
 
     def step(self, dt: float, substeps: int = 1) -> None:
+        if self._c is not None:
+            self._c.step(self, dt, substeps)
+            return
         held = self.held()
         x = self.x
         if not self._all_driven and held.any():
@@ -279,18 +282,17 @@ class Plant:
         else:
             self._free = None
         h = dt / substeps
-        f = self._rhs if self._c is None else self._c.prepare(self)
         for _ in range(substeps):
-            x = rk4_step(f, self.t, x, h)
+            x = rk4_step(self._rhs, self.t, x, h)
             self.t += h
         self._set_x(x)
-        if self._c is not None and self.coupling is not None:
-            self.F = self._c.F.copy()
 
 
 class _CPlant:
-    """plant_rhs.c loaded with ctypes: the per-stage work in one call (servo loops, stops, grasp,
-    then scout_codegen's compiled qdd); the RK4 stages stay scout_model.integrate.rk4_step."""
+    """plant_rhs.c and plant_tick.c loaded with ctypes: a whole step in one call (the held arms,
+    the RK4 stages, each stage's servo loops, stops, grasp and scout_model's compiled qdd). The
+    same library and plant_t are what scout-bridge steps when it runs the plant itself
+    (sim.HilSim.run_batch)."""
 
     MAX_CH, MAX_ARMS, MAX_N = 16, 4, 8
 
@@ -316,7 +318,14 @@ class _CPlant:
                    ("free", D * C), ("m", D), ("g", D * 3), ("K", D), ("D", D),
                    ("r", D * (3 * self.MAX_ARMS)), ("x", D * (4 * C + 6)), ("xdot", D * (4 * C + 6)),
                    ("tau_servo", D * C), ("F", D * (3 * self.MAX_ARMS))]
+        fields += [(f, D * C) for f in ("vlo", "vhi", "a0", "p0", "rpu", "pulse_us", "ever",
+                                        "pot_gain", "pot_offset", "q_all")]
+        fields += [("ch", ctypes.c_int * C), ("n_adc", ctypes.c_int), ("t", D)]
         S = type("plant_t", (ctypes.Structure,), {"_fields_": fields})
+        lib.plant_size.restype = ctypes.c_size_t
+        if lib.plant_size() != ctypes.sizeof(S):
+            raise RuntimeError(f"plant_t is {lib.plant_size()} bytes in C, {ctypes.sizeof(S)} "
+                               "in plant.py: the two declarations differ")
         P = S()
         self.P = P
         P.A, P.n, P.N, P.flexible = A, n, N, int(plant.flexible)
@@ -332,7 +341,8 @@ class _CPlant:
         s = plant.servos
         for name, val in (("band", s.band), ("k", s.k), ("c", s.c), ("slope", s.slope),
                           ("stall", s.stall), ("mode", s.mode), ("stop_lo", plant.stop_lo),
-                          ("stop_hi", plant.stop_hi)):
+                          ("stop_hi", plant.stop_hi), ("vlo", s._vlo), ("vhi", s._vhi),
+                          ("a0", s._a0), ("p0", s._p0), ("rpu", s.rpu)):
             v(name)[:N] = val
         P.k_stop, P.d_stop = plant.k_stop, plant.d_stop
         if plant.flexible:
@@ -349,40 +359,82 @@ class _CPlant:
             v("r")[:3 * A] = np.asarray(cp.r).ravel()
         nx = plant.nx_arm + len(plant.xo)
         P.nx = nx
-        self._target, self._driving, self._free = v("target"), v("driving"), v("free")
-        self._xb = v("x")[:nx]
-        self._ob = v("xdot")[:nx]
         self._Fv = v("F")[:3 * A]
         self.A = A
         fn = lib.plant_rhs
         fn.argtypes = [ctypes.c_void_p]
         fn.restype = ctypes.c_int
         self._fn = fn
+        self._step = lib.plant_step
+        self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int]
+        self._step.restype = ctypes.c_int
         self._ref = ctypes.addressof(P)
-        xb, ob, ref = self._xb, self._ob, self._ref
-
-        def f(t, x):
-            xb[:] = x
-            if fn(ref):
-                raise FloatingPointError("mass matrix not positive definite")
-            return ob.copy()
-        self.f = f
+        self.lib = lib
+        self._xall = v("x")[:nx]
+        self._sv = {f: v(f)[:N] for f in ("target", "driving", "ever")}
 
     @property
     def F(self) -> np.ndarray:
         return self._Fv.reshape(self.A, 3)
 
-    def prepare(self, plant: "Plant"):
-        """Copy this step's servo commands and held mask in; returns f(t, x)."""
-        N = plant.N
-        self._target[:N] = plant.servos.target
-        self._driving[:N] = plant.servos.driving
-        if plant._free is not None:
-            self.P.any_held = 1
-            self._free[:N] = plant._free[:N]
-        else:
-            self.P.any_held = 0
-        return self.f
+    def libraries(self) -> tuple[str, str, str]:
+        """The files of the plant's, the model's and the kinematics' libraries ("" for none)."""
+        kin = getattr(self, "_kin", None)
+        return self.lib._name, self._dyn._lib._name, kin.path if kin is not None else ""
+
+    def blob(self, pots, q_all, ch) -> bytes:
+        """plant_t as bytes, with the pots of every ADC channel (PotBank), the start pose of
+        the channels not simulated and the channel of each servo: what scout-bridge steps."""
+        import ctypes
+        n = len(q_all)
+        v, P = self.v, self.P
+        v("pot_gain")[:n] = pots.gain
+        v("pot_offset")[:n] = pots.offset
+        v("q_all")[:n] = q_all
+        v("ch")[:len(ch)] = ch
+        P.n_adc = n
+        return ctypes.string_at(ctypes.addressof(P), ctypes.sizeof(P))
+
+    @staticmethod
+    def state(plant: "Plant") -> np.ndarray:
+        """The state a RUN carries (PROTOCOL.md): x, t, the servos' target, driving, last
+        pulse, ever driven."""
+        s = plant.servos
+        return np.concatenate([plant.x, [plant.t], s.target, s.driving, s.pulse_us,
+                               s.ever_driven])
+
+    @staticmethod
+    def set_state(plant: "Plant", v: np.ndarray) -> int:
+        """state() (and the grasp force after it) back from a RUN_REPLY; returns the count of
+        values taken."""
+        nx, N, s = plant.nx_arm + len(plant.xo), plant.N, plant.servos
+        plant._set_x(v[:nx].copy())
+        plant.t = float(v[nx])
+        o = nx + 1
+        s.target = v[o:o + N].copy()
+        s.driving = v[o + N:o + 2 * N] != 0.0
+        s.pulse_us = v[o + 2 * N:o + 3 * N].copy()
+        s.ever_driven = v[o + 3 * N:o + 4 * N] != 0.0
+        o += 4 * N
+        if plant.coupling is not None:
+            plant.F = v[o:o + 3 * plant.A].reshape(plant.A, 3).copy()
+        return o + 3 * plant.A
+
+    def step(self, plant: "Plant", dt: float, substeps: int) -> None:
+        """Plant.step in one call of plant_tick.c's plant_step (the same bits as rk4_step over
+        plant_rhs, the way step() did it stage by stage)."""
+        sv, s = self._sv, plant.servos
+        self._xall[:] = plant.x
+        self.P.t = plant.t
+        sv["target"][:] = s.target
+        sv["driving"][:] = s.driving
+        sv["ever"][:] = s.ever_driven
+        if self._step(self._ref, dt, substeps):
+            raise FloatingPointError("mass matrix not positive definite")
+        plant._set_x(self._xall.copy())
+        plant.t = self.P.t
+        if plant.coupling is not None:
+            plant.F = self.F.copy()
 
 
 _RHS_LIB = None
@@ -397,6 +449,12 @@ def _build_rhs():
     from pathlib import Path
 
     from scout_model.compiled import shared_library
-    src = Path(__file__).with_name("plant_rhs.c").read_text()
-    _RHS_LIB = shared_library("plant-rhs", src, ("-Wall", "-Wextra", "-Werror"))
+    here = Path(__file__).parent
+    # one translation unit: the header in front, the units' own #include of it dropped (the
+    # cache key is the hash of this text, so a change of the header rebuilds the library)
+    units = ((here / f).read_text().replace('#include "plant.h"', "")
+             for f in ("plant_rhs.c", "plant_tick.c"))
+    src = (here / "plant.h").read_text() + "".join(units)
+    _RHS_LIB = shared_library("plant-rhs", src, ("-Wall", "-Wextra", "-Werror",
+                                                 "-ffp-contract=off"))
     return _RHS_LIB

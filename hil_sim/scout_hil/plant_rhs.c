@@ -1,46 +1,13 @@
 /* The plant's right-hand side xdot = f(t, x) in C: the same equations as plant.py's numpy
- * reference (model_eval="stage"), for the RK4 stages of scout_codegen.integrate.rk4_step.
+ * reference (model_eval="stage"), for the RK4 stages of scout_model.integrate.rk4_step (plant_tick.c).
  * The arm dynamics are not here: qdd comes from scout_codegen's compiled model
  * (scout_accel_many, dyn-*.so), the end-effector kinematics from kin.py's kin-*.so; both are
- * passed in as function pointers. Compiled at run time by plant.py (gcc -O2, model cache dir).
+ * passed in as function pointers. Compiled at run time by plant.py (gcc -O2, model cache dir),
+ * together with plant_tick.c, which steps it over one tick.
  *
  * State: rigid [q (N), qd (N), xo]; flexible [q (N), th (N), qd (N), thd (N), xo];
  * xo = object position and velocity (6) when the grasp is on. N = arms * n.           */
-#include <math.h>
-#include <string.h>
-
-#define MAX_CH 16
-#define MAX_ARMS 4
-#define MAX_N 8
-
-typedef int (*accel_fn)(int arms, const double *q, const double *qd, const double *tau,
-                        const double *mp, double *qdd);
-typedef void (*kin_fn)(int arms, const double *q, const double *qd, const double *base,
-                       double *p, double *v, double *J);
-
-typedef struct {
-    int A, n, N, flexible, grasp, any_held, nx;      /* nx: whole state length */
-    accel_fn accel;
-    kin_fn kin;
-    double payload[MAX_ARMS];
-    double base[MAX_ARMS * 3];
-    /* servos (servo.py), per channel; mode: 0 coast, 1 brake, 2 pd (servo.DRIVE_CODES) */
-    double target[MAX_CH], band[MAX_CH], k[MAX_CH], c[MAX_CH], slope[MAX_CH], stall[MAX_CH];
-    double mode[MAX_CH];
-    double driving[MAX_CH];                          /* 1.0 or 0.0 */
-    /* hard stops */
-    double stop_lo[MAX_CH], stop_hi[MAX_CH], k_stop, d_stop;
-    /* flexible joints */
-    double k_flex[MAX_CH], j_rotor[MAX_CH];
-    /* held arms: 1.0 free, 0.0 held, per channel */
-    double free[MAX_CH];
-    /* grasp (grasp.py) */
-    double m, g[3], K, D, r[MAX_ARMS * 3];
-    /* io */
-    double x[4 * MAX_CH + 6], xdot[4 * MAX_CH + 6];
-    /* diagnostics of the last call */
-    double tau_servo[MAX_CH], F[MAX_ARMS * 3];
-} plant_t;
+#include "plant.h"
 
 /* servo.py's ServoBank.torque for one channel: the amplifier's duty u (error beyond the band,
  * clipped at the supply) drives the motor, tau = stall u - (share of time the bridge conducts)

@@ -57,6 +57,19 @@ class PotBank:
         self._i += 1
         return self._block[self._i - 1]
 
+    def peek_noise(self, n: int) -> np.ndarray:
+        """The next n noise rows, not yet taken (skip_noise takes them): for a plant stepped
+        elsewhere (the bridge), which may use fewer. Drawn in the same blocks, so the same
+        stream."""
+        while len(self._block) - self._i < n:
+            more = self.rng.standard_normal((1024, len(self.params))) * self.noise
+            self._block = np.concatenate([self._block[self._i:], more])
+            self._i = 0
+        return self._block[self._i:self._i + n]
+
+    def skip_noise(self, n: int) -> None:
+        self._i += n
+
     def volts(self, q) -> np.ndarray:
         v = self.gain * np.asarray(q, dtype=float)
         v += self.offset

@@ -23,7 +23,8 @@ import numpy as np
 
 from scout_model.payload import NONE, Payload
 
-from .bridge import Bridge, TickReply
+from .bridge import (MAX_PAYLOAD, NO_RESET, RESET_KINDS, RUN_RECORD, RUN_UNTIL_FRAME,
+                     TICK_REPLY_FIXED, Bridge, TickReply, parse_tick_reply)
 from .grasp import GraspedObject
 from .plant import ArmPlant, Plant
 from .pot import PotBank, PotParams
@@ -41,6 +42,7 @@ class Record:
     pulse_us: list = field(default_factory=list)
     attached: list = field(default_factory=list)
     adc_mv: list = field(default_factory=list)
+    xo: list = field(default_factory=list)        # the coupling's state (the held object)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v) for k, v in self.__dict__.items()}
@@ -143,6 +145,8 @@ class HilSim:
         self._last_key = None
         self._stream = self.bridge.uart_mode == "stream"
         self._resets: list[tuple[int, str]] = []
+        self._pending: TickReply | None = None     # the in-flight tick's reply, read early
+        self._plant_in_bridge = False
         if pipeline:
             self.bridge.send_tick(self._adc, self.cycles)
 
@@ -174,6 +178,7 @@ class HilSim:
             rec.pulse_us.append(pulse)
             rec.attached.append(attached)
             rec.adc_mv.append(self._adc)
+            rec.xo.append(self.plant.xo.copy())
 
     def schedule_reset(self, cycle: int, kind: str = "pin") -> None:
         """A reset at an absolute CPU cycle (in a tick not yet sent), a kind of
@@ -202,7 +207,8 @@ class HilSim:
             # reply comes and the bridge never waits on the work below
             self.plant.step(self.dt, self.substeps)
             adc = self.adc_mv()
-            r = self.bridge.recv_reply()
+            r = self._pending or self.bridge.recv_reply()
+            self._pending = None
             if reset_at is None and (not uart_in or self._stream):
                 self.bridge.send_tick_fast(adc.tolist(), self.cycles, bytes(uart_in))
             else:
@@ -221,9 +227,102 @@ class HilSim:
             self.on_reply(self, r)
         return r
 
+    # -- runs of ticks with the plant in the bridge ------------------------------------------
+    @property
+    def batch_max(self) -> int:
+        """The most ticks one RUN may take (1: the plant cannot go to the bridge)."""
+        if self.plant._c is None or not self.pipeline or self.on_reply is not None:
+            return 1
+        p, N = self.plant, self.plant.N
+        state = p.nx_arm + len(p.xo) + 1 + 4 * N
+        row = 4 * N + self.n_ch + len(p.xo) if self.record is not None else 0
+        fixed = 8 + 8 * (state + 3 * p.A + self.n_ch) + TICK_REPLY_FIXED
+        n_reply = (MAX_PAYLOAD - fixed) // (8 * row) if row else 1000
+        n_request = (MAX_PAYLOAD - 32 - 8 * (state + self.n_ch) - 1024) // (8 * self.n_ch)
+        return max(1, min(1000, n_reply, n_request))
+
+    def run_ticks(self, n: int, uart_in: bytes = b"", until_frame: bool = True) -> TickReply:
+        """Up to n ticks (at least one) as step() would run them one by one, with the plant
+        stepped inside the bridge (PROTOCOL.md "RUN"): the same bits, one exchange. Stops early
+        after a tick with a reset, or (until_frame, stream mode) one in which the firmware
+        ended a MAVLink frame or sent a byte outside one: the tick whose reply a host acts on
+        comes back as step() would have returned it; the firmware's bytes of a frame not yet
+        whole, and the marker edges, come with a later reply than step() would give them in.
+        Returns the last reply step() would have returned. One tick at a time when the plant
+        cannot go to the bridge (numpy plant, not pipelined, an on_reply hook that wants every
+        tick: it sees every reply as step() gives it)."""
+        n = min(int(n), self.batch_max)
+        if n <= 1:
+            return self.step(uart_in)
+        reset_at, kind = self._reset_for(self.k + 1) if self._resets else (None, "pin")
+        if self._resets:                  # the next reset's tick must begin a RUN of its own
+            n = max(1, min(n, self._resets[0][0] // self.cycles - (self.k + 1)))
+        r_k = self._pending or self.bridge.recv_reply()
+        self._pending = r_k
+        if n <= 1 or r_k.resets or (until_frame and r_k.frame_end) or \
+                len(uart_in) > 1024:
+            return self.step(uart_in, reset_at, kind)
+        self._pending = None
+        if not self._plant_in_bridge:
+            c = self.plant._c
+            self.bridge.load_plant(*c.libraries(), c.blob(self.pots, self._q_all, self._ch))
+            self._plant_in_bridge = True
+        word = NO_RESET if reset_at is None else reset_at | (RESET_KINDS[kind] << 24)
+        state = np.concatenate([self.plant._c.state(self.plant), self._adc])
+        flags = (RUN_RECORD if self.record is not None else 0) | (RUN_UNTIL_FRAME if until_frame else 0)
+        p = self.bridge.run(n, self.cycles, word, bytes(uart_in), flags, self.dt, self.substeps,
+                            state, self.pots.peek_noise(n))
+        last = self._take_run(p, r_k)
+        if r_k.uart_out and last is not r_k:
+            # the bytes of a frame not yet whole: with the reply returned, as they would have
+            # been a few ticks earlier, before the host could act on them
+            last = self.last = last._replace(uart_out=r_k.uart_out + last.uart_out)
+        return last
+
+    def _take_run(self, p: bytes, r_k: TickReply) -> TickReply:
+        done, n_prev = np.frombuffer(p, "<u4", 2)
+        done, n_prev = int(done), int(n_prev)
+        plant, N = self.plant, self.plant.N
+        n_state = (plant.nx_arm + len(plant.xo) + 1 + 4 * N + 3 * plant.A) + self.n_ch
+        v = np.frombuffer(p, "<f8", n_state, 8)
+        used = plant._c.set_state(plant, v)
+        self.pots.skip_noise(done)
+        k0 = self.k
+        self.k += done
+        off = 8 + 8 * n_state
+        if self.record is not None:
+            nxo = len(plant.xo)
+            row = 4 * N + self.n_ch + nxo
+            rows = np.frombuffer(p, "<f8", done * row, off).reshape(done, row)
+            off += 8 * done * row
+            rec = self.record
+            rec.t.extend((k0 + 1 + j) * self.dt for j in range(done))
+            rec.q.extend(rows[:, :N].copy())
+            rec.qd.extend(rows[:, N:2 * N].copy())
+            rec.pulse_us.extend(rows[:, 2 * N:3 * N].copy())
+            rec.attached.extend(rows[:, 3 * N:4 * N] != 0.0)
+            rec.adc_mv.extend(rows[:, 4 * N:4 * N + self.n_ch].astype(np.int64))
+            rec.xo.extend(rows[:, 4 * N + self.n_ch:].copy())
+        last = parse_tick_reply(p[off:off + n_prev]) if done > 1 else r_k
+        self._adc = v[used:used + self.n_ch].astype(np.int64)
+        sv = last.servos
+        key = [(sv[c][1], sv[c][3] & 1) for c in self._ch]
+        self._last_key = key
+        self._pulse = np.array([k[0] for k in key], dtype=float) * self._us
+        self._attached = np.array([k[1] for k in key], dtype=bool)
+        self.bridge.cycle = last.cycle
+        self.last = last
+        return last
+
     def run(self, seconds: float, on_tick=None) -> None:
-        """Advance `seconds`; on_tick(sim, reply) may return bytes for the UART (stream mode)."""
+        """Advance `seconds`; on_tick(sim, reply) may return bytes for the UART (stream mode).
+        Without on_tick the plant runs in the bridge (run_ticks)."""
         n = int(round(seconds / self.dt))
+        if on_tick is None:
+            end = self.k + n
+            while self.k < end:
+                self.run_ticks(end - self.k, until_frame=False)
+            return
         out = b""
         for _ in range(n):
             r = self.step(out)
