@@ -2,6 +2,7 @@
 #ifndef SCOUT_BRIDGE_H
 #define SCOUT_BRIDGE_H
 
+#include <signal.h>          // sig_atomic_t
 #include <stdint.h>          // fixed-width protocol fields
 #include <stddef.h>          // size_t
 #include "sim_avr.h"         // avr_t, avr_cycle_count_t
@@ -134,11 +135,20 @@ void uart_pty_pull(bridge_t *b);
 void uart_pty_push(bridge_t *b);
 void uart_host_bytes(bridge_t *b, const uint8_t *p, size_t n);
 
-// One tick and its reply (bridge.c), for the TICK message and for RUN's ticks (plant_run.c)
+// --stats counters (stderr only: wall time must never reach the deterministic protocol stream)
+typedef struct { uint64_t ticks, cycles, asleep, halted, held; double wall, sim, wait; } bridge_stats_t;
+extern bridge_stats_t st;
+extern uint64_t *profile, *profile_n;    // --profile: per flash word, awake cycles and executions
+extern avr_irq_t *adc_irq[N_ADC];
+extern volatile sig_atomic_t stop_requested;   // SIGINT / SIGTERM seen
+
+// One tick and its reply (tick.c), for the TICK message and for RUN's ticks (plant_run.c)
+void tick_clock_start(void);            // the tick grid starts at the current cycle
 int tick_check(uint32_t cycles, uint32_t reset_at, size_t n_uart);
 void tick_run(const uint16_t *mv, const uint8_t *uart, size_t n_uart, uint32_t reset_at,
 	      uint32_t cycles);
 size_t tick_reply(uint8_t *p, int take_tx);   // at most MAX_PAYLOAD bytes
 void tick_pace(void);                   // after a tick's reply: wait for the wall clock (--pace)
+void tick_pace_restart(void);           // PACE: the pacing clock restarts at the next tick
 
 #endif

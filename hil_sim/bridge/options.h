@@ -30,6 +30,8 @@ typedef struct {
 	avr_cycle_count_t run_cycle_limit;
 } bridge_opts_t;
 
+extern bridge_opts_t O;         // as parsed (bridge.c)
+
 // 0: run; 1: --help was printed (exit 0); -1: bad usage, said on stderr (exit 2).
 int options_parse(int argc, char **argv, bridge_opts_t *o, bridge_t *b);
 

@@ -1,5 +1,5 @@
 // The lockstep protocol's codes (hil_sim/PROTOCOL.md), the one place they are written: the
-// bridge includes this header, and scout_hil/bridge.py reads its #defines when it is imported.
+// bridge includes this header, and scout_hil/protocol.py reads its #defines when it is imported.
 // Every line a code: #define NAME value // meaning
 #ifndef SCOUT_BRIDGE_PROTOCOL_H
 #define SCOUT_BRIDGE_PROTOCOL_H

@@ -270,8 +270,8 @@ def expansion_text(lp) -> str:
 
 
 def closed_loop(name: str, period_ms: int) -> dict:
-    """Firmware built with LAW=name (bench.build_firmware), run at period_ms (update_rate)."""
-    from .hil import build_firmware
+    """Firmware built with LAW=name (builds.build_firmware), run at period_ms (update_rate)."""
+    from .builds import build_firmware
     from .update_rate import run
     elf, info = build_firmware(name)
     if not info["built"]:

@@ -71,7 +71,7 @@ class SimSerial:
 
     def schedule_reset(self, at_s: float, kind: str = "watchdog") -> None:
         """A reset at simulated time at_s (in a tick not yet sent): "pin", "watchdog",
-        "brown-out", "power-on" or "port-open" (bridge.RESET_KINDS)."""
+        "brown-out", "power-on" or "port-open" (protocol.RESET_KINDS)."""
         self.sim.schedule_reset(int(round(at_s * self.sim.bridge.f_cpu)), kind)
 
     def advance(self, seconds: float) -> None:

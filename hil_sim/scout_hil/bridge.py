@@ -9,107 +9,19 @@ import struct
 import subprocess
 import time
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-PROTOCOL_H = Path(__file__).resolve().parents[1] / "bridge" / "protocol.h"
-
-
-def read_protocol_h(path: Path = PROTOCOL_H) -> dict[str, int]:
-    """The lockstep codes from the bridge's own header (#define NAME value), the one place
-    they are written."""
-    codes = {}
-    for m in re.finditer(r"^#define\s+(\w+)\s+(0x[0-9A-Fa-f]+|\d+)\b", path.read_text(), re.M):
-        codes[m.group(1)] = int(m.group(2), 0)
-    return codes
-
-
-_P = read_protocol_h()
-# message types
-TICK, PEEK, QUIT, PACE, PLANT, RUN = (_P[f"MSG_{n}"] for n in ("TICK", "PEEK", "QUIT", "PACE",
-                                                                "PLANT", "RUN"))
-HELLO, TICK_REPLY, PEEK_REPLY, BYE, ERROR, PLANT_REPLY, RUN_REPLY = (
-    _P[f"MSG_{n}"] for n in ("HELLO", "TICK_REPLY", "PEEK_REPLY", "BYE", "ERROR", "PLANT_REPLY",
-                             "RUN_REPLY"))
-RUN_HEAD_BYTES, RUN_RECORD, RUN_UNTIL_FRAME, TICK_REPLY_FIXED = (
-    _P[n] for n in ("RUN_HEAD_BYTES", "RUN_RECORD", "RUN_UNTIL_FRAME", "TICK_REPLY_FIXED"))
-
-PROTO_VERSION = _P["PROTO_VERSION"]
-N_SERVO = _P["N_SERVO"]
-N_ADC = _P["N_ADC"]
-NO_RESET = _P["NO_RESET"]
-MAX_TICK_CYCLES = _P["MAX_TICK_CYCLES"]
-MAX_PAYLOAD = _P["MAX_PAYLOAD"]
-MAX_UART_PER_TICK = MAX_PAYLOAD - _P["TICK_HEAD_BYTES"]
-
-# servo flags
-ATTACHED, PIN_HIGH, TRUNCATED, EVER = (
-    _P[f"SERVO_{n}"] for n in ("ATTACHED", "PIN_HIGH", "TRUNCATED", "EVER"))
-# reset kinds (reported)
-RESET_WATCHDOG, RESET_EXTERNAL, RESET_OTHER, RESET_BROWN_OUT, RESET_POWER_ON, RESET_PORT_OPEN = (
-    _P[f"RESET_{n}"] for n in ("WATCHDOG", "EXTERNAL", "OTHER", "BROWN_OUT", "POWER_ON",
-                               "PORT_OPEN"))
-# reset kinds a TICK can command (reset_at bits 24..31): the RESET pin, a watchdog time-out, a
-# brown-out, a power cycle of the MCU (RAM lost), the port's DTR pulse (the Mega's auto-reset)
-RESET_KINDS = {k: _P[f"INJECT_{n}"] for k, n in (("pin", "PIN"), ("watchdog", "WATCHDOG"),
-                                                  ("brown-out", "BROWN_OUT"),
-                                                  ("power-on", "POWER_ON"),
-                                                  ("port-open", "PORT_OPEN"))}
-BOARDS = ("direct", "stock")
-# simavr core states (sim_avr.h)
-CPU_RUNNING, CPU_SLEEPING, CPU_DONE, CPU_CRASHED = 2, 3, 6, 7
-
-_HDR = struct.Struct("<BBH")
-_TICK = struct.Struct("<II6HH")
-_FIXED = struct.Struct("<QBBBBHHI" + "QIBB" * N_SERVO + "5I")   # head, servos, UART counters
-_EVENT = struct.Struct("<QBB")
-_RUN = struct.Struct("<IIIHBBdII")
+from .protocol import (BOARDS, BridgeError, ERROR, HEADER, HELLO, MAX_PAYLOAD, MAX_TICK_CYCLES,
+                       MAX_UART_PER_TICK, NO_RESET, N_ADC, N_SERVO, PACE, PEEK, PEEK_REPLY, PLANT,
+                       PLANT_REPLY, PROTO_VERSION, QUIT, RESET_KINDS, RUN, RUN_HEAD, RUN_REPLY,
+                       TICK, TICK_HEAD, TICK_REPLY, TickReply,
+                       parse_tick_reply)
 
 SPIN_S = 200e-6     # how long _fill polls for a reply before it sleeps (wall time only)
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_BRIDGE = REPO / "build" / "hil" / "scout-bridge"
-
-
-class BridgeError(RuntimeError):
-    """The bridge refused a message, died, or stopped answering."""
-
-
-class ServoReading(NamedTuple):
-    last_rise: int        # cycle of the rising edge of the last complete pulse
-    width_cycles: int     # its width in CPU cycles (0: no pulse yet)
-    n_new: int            # pulses completed during this tick
-    flags: int
-
-    @property
-    def attached(self) -> bool:
-        return bool(self.flags & ATTACHED)
-
-    @property
-    def truncated(self) -> bool:
-        return bool(self.flags & TRUNCATED)
-
-
-class TickReply(NamedTuple):
-    cycle: int
-    cpu_state: int
-    led: int
-    lost_events: int
-    servos: tuple[ServoReading, ...]
-    tx_total: int
-    rx_fed_total: int
-    rx_dropped_total: int
-    rx_pending: int
-    tx_dropped_total: int
-    resets: tuple[tuple[int, int, int], ...]     # (cycle, kind, MCUSR)
-    markers: tuple[tuple[int, int, int], ...]    # (cycle, marker index, level)
-    uart_out: bytes                              # stream mode: bytes the firmware sent
-    frame_end: int = 0     # 1: in this tick the firmware ended a MAVLink frame or sent a byte
-                           # outside one (what a RUN stops at: PROTOCOL.md "RUN")
-
-    def width_us(self, i: int, f_cpu: int = 16_000_000) -> float:
-        return self.servos[i].width_cycles * 1e6 / f_cpu
 
 
 def parse_stats(log: str) -> dict:
@@ -123,24 +35,6 @@ def parse_stats(log: str) -> dict:
     if m:
         out["simulating_s"] = float(m.group(1))
     return out
-
-
-def parse_tick_reply(p) -> TickReply:
-    f = _FIXED.unpack_from(p, 0)
-    cycle, state, led, n_res, frame_end, n_mark, n_tx, lost = f[:8]
-    new = tuple.__new__
-    servos = (new(ServoReading, f[8:12]), new(ServoReading, f[12:16]), new(ServoReading, f[16:20]),
-              new(ServoReading, f[20:24]), new(ServoReading, f[24:28]), new(ServoReading, f[28:32]))
-    off = _FIXED.size
-    es = _EVENT.size
-    resets = tuple(_EVENT.unpack_from(p, off + es * i) for i in range(n_res)) if n_res else ()
-    off += es * n_res
-    markers = tuple(_EVENT.unpack_from(p, off + es * i) for i in range(n_mark)) if n_mark else ()
-    off += es * n_mark
-    if off + n_tx != len(p):
-        raise BridgeError(f"TICK_REPLY of {len(p)} bytes, expected {off + n_tx}")
-    return TickReply(cycle, state, led, lost, servos, *f[32:37], resets, markers,
-                     bytes(p[off:off + n_tx]), frame_end)
 
 
 class Bridge:
@@ -293,7 +187,7 @@ class Bridge:
 
     def _read_msg(self) -> tuple[int, bytes]:
         self._fill(4)
-        t, _, n = _HDR.unpack_from(self._rbuf, self._rpos)
+        t, _, n = HEADER.unpack_from(self._rbuf, self._rpos)
         self._fill(4 + n)
         p = bytes(self._rbuf[self._rpos + 4:self._rpos + 4 + n])
         self._rpos += 4 + n
@@ -342,8 +236,8 @@ class Bridge:
         if len(mv) != N_ADC:
             raise ValueError("6 ADC values")
         r = NO_RESET if reset_at is None else reset_at | (RESET_KINDS[reset_kind] << 24)
-        body = _TICK.pack(cycles, r, *mv, len(uart_in))
-        self._write(_HDR.pack(TICK, 0, len(body) + len(uart_in)) + body + bytes(uart_in))
+        body = TICK_HEAD.pack(cycles, r, *mv, len(uart_in))
+        self._write(HEADER.pack(TICK, 0, len(body) + len(uart_in)) + body + bytes(uart_in))
         self._inflight += 1
 
     def send_tick_fast(self, mv: list, cycles: int, uart_in: bytes = b"",
@@ -351,7 +245,7 @@ class Bridge:
         """send_tick() without its checks, for a plant that guarantees them: mv a list of six
         ints in 0..5000, reset_word the raw TICK.reset_at field (NO_RESET for none)."""
         n = len(uart_in)
-        self._write(_HDR.pack(TICK, 0, 22 + n) + _TICK.pack(cycles, reset_word, *mv, n) + uart_in)
+        self._write(HEADER.pack(TICK, 0, 22 + n) + TICK_HEAD.pack(cycles, reset_word, *mv, n) + uart_in)
         self._inflight += 1
 
     def recv_reply(self) -> TickReply:
@@ -384,7 +278,7 @@ class Bridge:
         body = b"".join(struct.pack("<H", len(x)) + x for x in
                         (os.fsencode(lib), os.fsencode(dyn), os.fsencode(kin)))
         body += struct.pack("<I", len(plant_t)) + plant_t
-        self._write(_HDR.pack(PLANT, 0, len(body)) + body)
+        self._write(HEADER.pack(PLANT, 0, len(body)) + body)
         t, _ = self._read_msg()
         if t != PLANT_REPLY:
             raise BridgeError(f"expected PLANT_REPLY, got type {t:#x}")
@@ -396,12 +290,12 @@ class Bridge:
         TICK_REPLY is then in flight."""
         if self._inflight:
             raise BridgeError("RUN with a tick in flight")
-        body = _RUN.pack(n, cycles, reset_word, len(uart_in), flags, 0, dt, substeps, 0)
+        body = RUN_HEAD.pack(n, cycles, reset_word, len(uart_in), flags, 0, dt, substeps, 0)
         body += np.ascontiguousarray(state, dtype="<f8").tobytes()
         body += np.ascontiguousarray(noise, dtype="<f8").tobytes() + bytes(uart_in)
         if len(body) > MAX_PAYLOAD:
             raise ValueError(f"RUN of {n} ticks exceeds a message")
-        self._write(_HDR.pack(RUN, 0, len(body)) + body)
+        self._write(HEADER.pack(RUN, 0, len(body)) + body)
         t, p = self._read_msg()
         if t != RUN_REPLY:
             raise BridgeError(f"expected RUN_REPLY, got type {t:#x}")
@@ -414,13 +308,13 @@ class Bridge:
     def set_pace(self, pace: float) -> None:
         """x real time from the next TICK on (0 = flat out); the pacing clock restarts there."""
         self.pace = float(pace)
-        self._write(_HDR.pack(PACE, 0, 8) + struct.pack("<d", self.pace))
+        self._write(HEADER.pack(PACE, 0, 8) + struct.pack("<d", self.pace))
 
     def peek(self, addr: int, n: int) -> bytes:
         """Read n bytes of the MCU's data space (registers, I/O, SRAM) between ticks."""
         while self._inflight:
             self.recv_reply()
-        self._write(_HDR.pack(PEEK, 0, 4) + struct.pack("<HH", addr, n))
+        self._write(HEADER.pack(PEEK, 0, 4) + struct.pack("<HH", addr, n))
         t, p = self._read_msg()
         if t != PEEK_REPLY:
             raise BridgeError(f"expected PEEK_REPLY, got type {t:#x}")
@@ -434,7 +328,7 @@ class Bridge:
         try:
             while self._inflight:
                 self.recv_reply()
-            self._write(_HDR.pack(QUIT, 0, 0))
+            self._write(HEADER.pack(QUIT, 0, 0))
             self._read_msg()
         except (BridgeError, OSError):
             pass

@@ -23,8 +23,9 @@ import numpy as np
 
 from scout_model.payload import NONE, Payload
 
-from .bridge import (MAX_PAYLOAD, NO_RESET, RESET_KINDS, RUN_RECORD, RUN_UNTIL_FRAME,
-                     TICK_REPLY_FIXED, Bridge, TickReply, parse_tick_reply)
+from .bridge import Bridge
+from .protocol import (MAX_PAYLOAD, NO_RESET, RESET_KINDS, RUN_RECORD, RUN_UNTIL_FRAME,
+                       TICK_REPLY_FIXED, TickReply, parse_tick_reply)
 from .grasp import GraspedObject
 from .plant import ArmPlant, Plant
 from .pot import PotBank, PotParams
@@ -182,7 +183,7 @@ class HilSim:
 
     def schedule_reset(self, cycle: int, kind: str = "pin") -> None:
         """A reset at an absolute CPU cycle (in a tick not yet sent), a kind of
-        bridge.RESET_KINDS: "pin", "watchdog", "brown-out", "power-on" or "port-open"."""
+        protocol.RESET_KINDS: "pin", "watchdog", "brown-out", "power-on" or "port-open"."""
         first = (self.k + 1 if self.pipeline else self.k) * self.cycles
         if cycle < first:
             raise ValueError(f"cycle {cycle} is in a tick already sent (next starts at {first})")

@@ -18,7 +18,7 @@ import serial
 
 import scout_hil
 from scout_model import Payload
-from scout_hil.bridge import RESET_PORT_OPEN
+from scout_hil.protocol import RESET_PORT_OPEN
 from scout_hil.sim import HilSim
 from scout_host.link import Link, dialect
 

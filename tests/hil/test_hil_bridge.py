@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import serial
 
-from scout_hil.bridge import (ATTACHED, CPU_DONE, RESET_EXTERNAL, RESET_WATCHDOG, TRUNCATED, Bridge,
-                              BridgeError)
+from scout_hil.bridge import Bridge, BridgeError
+from scout_hil.protocol import ATTACHED, CPU_DONE, RESET_EXTERNAL, RESET_WATCHDOG, TRUNCATED
 
 ESC = b"\x1b"
 BOOT_US = [1000, 1200, 1400, 1600, 1800, 2000]
