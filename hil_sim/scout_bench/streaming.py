@@ -83,7 +83,7 @@ def main(argv=None) -> int:
             ("RAM the queue takes", f"{fig['ram_state_bytes']} B of state; the points use the "
                                     "existing 64-waypoint trajectory store (0 B more)"),
             ("flash the queue takes", f"{fig['flash_stream_o_bytes']} B in stream.o (plus its "
-                                      "glue in app.c and link.c)"),
+                                      "glue in app_traj.c and link.c)"),
             ("firmware static RAM", f"{fig['ram_static_firmware']} B (budget 4096 B)"),
             ("wall / simulated time", f"{fig['wall_s']} s / {fig['sim_s']} s")] + jog_rows
     md = ["# Streaming (scout_bench.streaming)", "",
