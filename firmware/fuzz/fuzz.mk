@@ -24,8 +24,10 @@ FUZZ_COVERAGE ?= 1
 FUZZ_COV_BIN := $(FUZZ_DIR)/fuzz_link_cov
 LLVM_PROFDATA ?= llvm-profdata-14
 LLVM_COV ?= llvm-cov-14
+# the target: fuzz_link.c (entry, main loop) and its units (fuzz_link.h)
 FUZZ_SRC := $(wildcard $(FW_SRC_DIR)/core/*.c) $(GEN)/scout_law.c tests/firmware/host_hal.c \
-  firmware/fuzz/fuzz_link.c
+  $(wildcard firmware/fuzz/*.c)
+FUZZ_HDR := $(wildcard $(FW_SRC_DIR)/core/*.h) $(wildcard firmware/fuzz/*.h)
 FUZZ_CFLAGS := -std=gnu11 -g -O1 -fno-omit-frame-pointer \
   -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined \
   -Wall -Wextra -Werror -Wshadow -Wno-unused-function \
@@ -44,13 +46,13 @@ $(BUILD)/.fuzz-deps-ok:
 	@mkdir -p $(BUILD) && touch $@
 
 fuzz-build: $(FUZZ_BIN)
-$(FUZZ_BIN): $(FUZZ_SRC) $(wildcard $(FW_SRC_DIR)/core/*.h) firmware/fuzz/fuzz.mk \
+$(FUZZ_BIN): $(FUZZ_SRC) $(FUZZ_HDR) firmware/fuzz/fuzz.mk \
     | $(LAW_GEN) $(MAVGEN_STAMP) $(BUILD)/.fuzz-deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) $(FUZZ_SRC) -o $@ -lm
 
 # Source coverage of the corpus: the same target without sanitizers, clang coverage mapping.
-$(FUZZ_COV_BIN): $(FUZZ_SRC) $(wildcard $(FW_SRC_DIR)/core/*.h) firmware/fuzz/fuzz.mk \
+$(FUZZ_COV_BIN): $(FUZZ_SRC) $(FUZZ_HDR) firmware/fuzz/fuzz.mk \
     | $(LAW_GEN) $(MAVGEN_STAMP) $(BUILD)/.fuzz-deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) -std=gnu11 -g -O1 -fsanitize=fuzzer -fprofile-instr-generate -fcoverage-mapping \

@@ -14,7 +14,7 @@ import argparse
 import importlib.util
 from pathlib import Path
 
-KEY = bytes(range(1, 33))        # FUZZ_KEY of fuzz_link.c
+KEY = bytes(range(1, 33))        # FUZZ_KEY of fuzz_frames.c
 T0 = 400_000_000_000             # FUZZ_T0: signing timestamps (10 us units since 2015)
 START_POSE = [-0.6747, -2.4951, 2.3529, 0.6747, -2.4951, 2.3529]
 POT_GAIN, POT_OFFSET = 1.2732395, [2.5, 4.5, 0.5]
@@ -24,7 +24,7 @@ POWER_ON, WATCHDOG, RESET_PIN, BROWN_OUT = 0, 1, 2, 3
 KEYED, PARAMS, SMALL_TX, EE_BUSY, WARM, ADC_LATE = 4, 8, 16, 32, 64, 128
 # second configuration byte
 KEY_DAMAGED, TS_SAVED, EE_FAIL, CYCLES, AUTO_ITEMS = 1, 2, 4, 8, 16
-# built-frame selectors (fuzz_link.c SELECT[])
+# built-frame selectors (fuzz_frames.c SELECT[])
 SEL = {name: i for i, name in enumerate(
     ["HEARTBEAT", "SCOUT_COMMAND", "SCOUT_TRAJ_COUNT", "SCOUT_TRAJ_ITEM", "PARAM_SET",
      "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "SETUP_SIGNING", "PARAM_VALUE",
@@ -44,7 +44,7 @@ class Seed:
         self.m = m
         self.out = bytearray([cfg, cfg2])
         self.mav = m.MAVLink(None, srcSystem=255, srcComponent=190)
-        if signed:  # link id 1: a stream apart from the frames fuzz_link.c signs (link 0)
+        if signed:  # link id 1: a stream apart from the frames fuzz_frames.c signs (link 0)
             self.mav.signing.secret_key = KEY
             self.mav.signing.link_id = link_id
             self.mav.signing.timestamp = T0 + 1
