@@ -267,6 +267,29 @@ def line_items(n=20, duration_ms=3000, start=START_POSE, delta=(0.0, 0.1, -0.2, 
 
 
 # ---------------------------------------------------------------------------------------------
+# the app tests' vocabulary (test_fw_app, test_fw_upload, test_fw_run)
+
+START, STOP, HOLD, RESUME, ATTACH, DETACH, PARAM_RESET, RESET_STATS, REBOOT = range(1, 10)
+ST_BOOT, ST_DETACHED, ST_IDLE, ST_RUNNING, ST_HOLD, ST_DONE = range(6)
+
+
+def ticks_of(c, q):
+    """Pulse ticks for angle q with the default calibration of channel c."""
+    pmin, pmax = [(600, 2400), (570, 2430), (570, 2430)][c % 3]
+    amin, amax = [(-1.5707963, 1.5707963), (-3.1415927, 0.0), (0.0, 3.1415927)][c % 3]
+    t = 2 * pmin + (q - amin) * (2 * (pmax - pmin)) / (amax - amin)
+    return int(min(max(t, 2 * pmin), 2 * pmax) + 0.5)
+
+
+def upload_ok(fw, items, traj_id=1, **kw):
+    """Upload items, which must be accepted whole; returns the final SCOUT_TRAJ_ACK."""
+    ack = fw.upload(items, traj_id=traj_id, **kw)
+    assert ack.result == 0, ack
+    assert ack.seq == len(items)
+    return ack
+
+
+# ---------------------------------------------------------------------------------------------
 # simavr: the real ELF through tests/firmware/sim_harness.c
 
 CAL = [  # (pulse_min_us, pulse_max_us, angle_at_min, angle_at_max, pot_gain, pot_offset)
