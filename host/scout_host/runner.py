@@ -7,7 +7,7 @@ import sys
 import time
 
 from .errors import UserError
-from .link.contract import CHANNELS, Q_PER_RAD, Q_UNIT
+from .link.contract import Q_PER_RAD, Q_UNIT, firmware_soft_limits
 
 SIM_STALL_S = 30.0            # our simulator this long without progress: give up
 TAIL_S = 0.6                  # recording after DONE: the servos finish their ramps
@@ -252,14 +252,13 @@ def firmware_info(link, fw) -> dict:
 def check_firmware_limits(enc, prm: dict, what: str) -> None:
     """Every target inside the firmware's own soft limits (its Q_MIN / Q_MAX parameters, which
     calibration may have changed from the description's): refuse before anything moves."""
-    for c, ch in enumerate(CHANNELS):
-        lo, hi = prm.get(f"{ch}_Q_MIN"), prm.get(f"{ch}_Q_MAX")
-        if lo is None or hi is None:
+    for c, lim in enumerate(firmware_soft_limits(prm)):
+        if not lim.known:
             continue
-        lo_u, hi_u = round(lo * Q_PER_RAD), round(hi * Q_PER_RAD)
+        lo_u, hi_u = round(lim.lo * Q_PER_RAD), round(lim.hi * Q_PER_RAD)
         for k, v in enumerate(enc.q[:, c]):
             if not lo_u <= v <= hi_u:
                 raise UserError(f"trajectory refused, nothing moved: {what}: waypoint {k} "
-                                f"(t = {enc.t_ms[k] / 1000:.3f} s): joint {ch} = {v * Q_UNIT:.4f} rad "
-                                f"is outside the firmware's soft limits {ch}_Q_MIN = {lo:g}, "
-                                f"{ch}_Q_MAX = {hi:g} rad")
+                                f"(t = {enc.t_ms[k] / 1000:.3f} s): joint {lim.channel} = "
+                                f"{v * Q_UNIT:.4f} rad is outside the firmware's soft limits "
+                                f"{lim.lo_name} = {lim.lo:g}, {lim.hi_name} = {lim.hi:g} rad")

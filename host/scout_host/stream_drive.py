@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .link.contract import CHANNELS
-from .record import _LineCsv
+from .link.contract import firmware_soft_limits
+from .record import LineCsv
 from .runner import Runner, RunFailed
 
 UPLOAD_MS_MAX = 65535           # SCOUT_TRAJ_ITEM.t_ms
@@ -42,9 +42,10 @@ class StreamingRunner(Runner):
         if phase != "main" or not self.stream_main:
             return super().load(enc, phase)
         from .link.stream import PointCheck, Streamer, StreamRefused, points_of
-        lo = [self.prm.get(f"{c}_Q_MIN", -np.pi) for c in CHANNELS]
-        hi = [self.prm.get(f"{c}_Q_MAX", np.pi) for c in CHANNELS]
-        self.csv = _LineCsv(self.out_dir / "stream.csv", STREAM_COLUMNS)
+        lims = firmware_soft_limits(self.prm)   # a limit not read: the int16 angle's +-pi
+        lo = [-np.pi if lim.lo is None else lim.lo for lim in lims]
+        hi = [np.pi if lim.hi is None else lim.hi for lim in lims]
+        self.csv = LineCsv(self.out_dir / "stream.csv", STREAM_COLUMNS)
         def log(now, ack, acked):
             self.csv.row([f"{self.rec.elapsed():.4f}", ack.result, acked, ack.depth, ack.free,
                           ack.underruns])

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..link.contract import CHANNELS
+from ..link.contract import CHANNELS, firmware_soft_limits
 from ..plan import COND_MAX, speed_capacity
 
 SPEED_FRACTION = 0.5        # of each servo's speed: headroom for the servo's own lag
@@ -60,16 +60,18 @@ def soft_limits(robot, prm: dict | None = None):
     A, n = len(robot.arms), robot.n
     lo, hi = np.zeros((A, n)), np.zeros((A, n))
     names = {}
+    fw = firmware_soft_limits(prm)
     for a in range(A):
         for j, joint in enumerate(robot.joints):
-            ch = CHANNELS[a * n + j]
+            lim = fw[a * n + j]
             lo[a, j], hi[a, j] = joint.limits
             src = "soft limit"
-            if prm and f"{ch}_Q_MIN" in prm and f"{ch}_Q_MAX" in prm:
-                lo[a, j] = max(lo[a, j], prm[f"{ch}_Q_MIN"])
-                hi[a, j] = min(hi[a, j], prm[f"{ch}_Q_MAX"])
+            if lim.known:
+                lo[a, j] = max(lo[a, j], lim.lo)
+                hi[a, j] = min(hi[a, j], lim.hi)
                 src = "firmware soft limit"
-            names[a, j] = (f"{src} {ch}_Q_MIN = {lo[a, j]:g} rad", f"{src} {ch}_Q_MAX = {hi[a, j]:g} rad")
+            names[a, j] = (f"{src} {lim.lo_name} = {lo[a, j]:g} rad",
+                           f"{src} {lim.hi_name} = {hi[a, j]:g} rad")
     return lo, hi, names
 
 
