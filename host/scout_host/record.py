@@ -75,8 +75,9 @@ def telemetry_channels(m) -> dict:
             for g, v in groups.items() for c, x in zip(CHANNELS, v)}
 
 
-class _LineCsv:
-    """CSV with a header, one flushed line per row."""
+class LineCsv:
+    """CSV with a header, one flushed line per row (a run cut short keeps every row written):
+    the Recorder's telemetry.csv and status.csv, the streaming run's stream.csv."""
 
     def __init__(self, path, columns):
         self.f = open(path, "w", newline="", buffering=1)
@@ -116,8 +117,8 @@ class Recorder:
         self.bases = [np.asarray(a.base, dtype=float) for a in robot.arms]
         self.n = robot.n
         self.tlog = Tlog(self.dir / "run.tlog")
-        self.tel = _LineCsv(self.dir / "telemetry.csv", telemetry_columns(self.arm_names))
-        self.status = _LineCsv(self.dir / "status.csv", STATUS_COLUMNS)
+        self.tel = LineCsv(self.dir / "telemetry.csv", telemetry_columns(self.arm_names))
+        self.status = LineCsv(self.dir / "status.csv", STATUS_COLUMNS)
         self.events = open(self.dir / "events.log", "a", buffering=1)
         self.t0 = time.monotonic()
         self.phase = "idle"
