@@ -134,6 +134,9 @@ void uart_feed(bridge_t *b);
 void uart_pty_pull(bridge_t *b);
 void uart_pty_push(bridge_t *b);
 void uart_host_bytes(bridge_t *b, const uint8_t *p, size_t n);
+uint32_t uart_tx_waiting(const bridge_t *b);   // firmware bytes not yet in a reply (stream mode)
+void uart_tx_take(bridge_t *b, uint8_t *out, uint32_t n);
+uint32_t uart_rx_waiting(const bridge_t *b);   // host bytes waiting for room in the UART FIFO
 
 // --stats counters (stderr only: wall time must never reach the deterministic protocol stream)
 typedef struct { uint64_t ticks, cycles, asleep, halted, held; double wall, sim, wait; } bridge_stats_t;

@@ -3,7 +3,7 @@
 // (bridge.c) and for the ticks of a RUN (plant_run.c).
 #include <errno.h>           // EINTR
 #include <time.h>            // clock_nanosleep
-#include "bridge.h"          // B, st, profile, adc_irq, ring_*
+#include "bridge.h"          // B, st, profile, adc_irq, uart_*
 #include "options.h"         // O: pace, run_cycle_limit
 #include "resets.h"          // resets_after, resets_inject
 #include "wire.h"            // put_*, now_s, wire_error
@@ -71,7 +71,7 @@ size_t tick_reply(uint8_t *p, int take)
 	avr_t *avr = B.avr;
 	uint32_t n_tx = 0, n_mark = take ? B.n_marker_ev : 0;
 	if (B.uart_mode == UART_STREAM && take) {
-		n_tx = ring_used(&B.tx);
+		n_tx = uart_tx_waiting(&B);
 		if (n_tx > TX_PER_REPLY_MAX)
 			n_tx = TX_PER_REPLY_MAX;
 	}
@@ -102,7 +102,7 @@ size_t tick_reply(uint8_t *p, int take)
 	n += put_u32(p + n, B.tx_total);
 	n += put_u32(p + n, B.rx_fed_total);
 	n += put_u32(p + n, B.rx_dropped_total);
-	n += put_u32(p + n, ring_used(&B.rx));
+	n += put_u32(p + n, uart_rx_waiting(&B));
 	n += put_u32(p + n, B.tx_dropped_total);
 	for (uint32_t i = 0; i < B.n_reset_ev; i++) {
 		n += put_u64(p + n, B.reset_ev[i].cycle);
@@ -116,8 +116,8 @@ size_t tick_reply(uint8_t *p, int take)
 	}
 	if (take)
 		B.n_marker_ev = 0;
-	for (uint32_t i = 0; i < n_tx; i++)
-		p[n++] = ring_get(&B.tx);
+	uart_tx_take(&B, p + n, n_tx);
+	n += n_tx;
 	return n;
 }
 

@@ -182,3 +182,15 @@ void uart_pty_push(bridge_t *b)
 		break;
 	}
 }
+
+// What the stream-mode replies take from the firmware's bytes (tick.c): how many wait, the
+// oldest n of them; and how many host bytes wait for room in the UART's FIFO.
+uint32_t uart_tx_waiting(const bridge_t *b) { return ring_used(&b->tx); }
+
+void uart_tx_take(bridge_t *b, uint8_t *out, uint32_t n)
+{
+	for (uint32_t i = 0; i < n; i++)
+		out[i] = ring_get(&b->tx);
+}
+
+uint32_t uart_rx_waiting(const bridge_t *b) { return ring_used(&b->rx); }

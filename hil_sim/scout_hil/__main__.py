@@ -92,13 +92,11 @@ def main(argv=None) -> int:
                     flexible=a.flexible, tick_us=a.tick_us, pty_link=a.pty_link, eeprom=a.eeprom,
                     q0="line_traj" if a.start == "line_traj" else None,
                     client_timeout=a.client_timeout, stats=True, boot_s=a.boot_s, process=False,
-                    board=a.board, flash=a.flash,
+                    board=a.board, flash=a.flash, stop_at=a.seconds if a.seconds > 0 else None,
                     auto_reset=None if a.auto_reset is None else a.auto_reset == "on")
     except (BridgeError, OSError, ValueError) as e:
         print(f"scout_hil: {e}", file=sys.stderr)
         return 1
-    if a.seconds > 0:
-        run.stop_at = a.seconds
     print(f"scout_hil: UART0 on {run.port}" + (f" ({a.pty_link})" if a.pty_link else ""), flush=True)
     t0 = time.monotonic()
     rc = 0

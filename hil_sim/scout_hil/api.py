@@ -138,14 +138,14 @@ class HilRun:
     a child `.sim` is the state at the fork (not live); `.time` and `.alive` are live."""
 
     def __init__(self, sim: HilSim, uart: str, client_timeout: float = 0.0,
-                 process: bool = False, boot_s: float = 0.0):
+                 process: bool = False, boot_s: float = 0.0, stop_at: float | None = None):
         self.sim = sim
         self.uart = uart
         self.port = sim.bridge.pty if uart == "pty" else None
         self.stream = SimSerial(sim) if uart == "stream" else None
         self.error: BaseException | None = None
         self.client_timeout = client_timeout
-        self.stop_at: float | None = None      # pty: the thread ends at this simulated time
+        self.stop_at = stop_at                 # pty: the loop ends at this simulated time
         self._stop = threading.Event()
         self._thread = None
         self._stopped = False
@@ -316,7 +316,7 @@ def start(elf=None, *, robot="scout3", arms="both", payload: Payload = NONE,
           stiffness_scale: float = 1.0, damping_scale: float = 1.0, q0=None,
           record: bool = False, client_timeout: float = 0.0, bridge=None, process: bool = False,
           boot_s: float = 1.0, board: str = "direct", flash=None, auto_reset: bool | None = None,
-          **kw) -> HilRun:
+          stop_at: float | None = None, **kw) -> HilRun:
     """Start the firmware ELF (default build/firmware/scout.elf) on the simulated robot, or
     with board="stock" a Mega 2560 as shipped, running what its flash file holds.
 
@@ -340,6 +340,7 @@ def start(elf=None, *, robot="scout3", arms="both", payload: Payload = NONE,
     build/hil/mega2560.flash, erased below the bootloader until something is flashed through
     `.port` with avrdude, and kept when the simulation stops); auto_reset (pty): a client opening
     the port resets the board, as the Mega's DTR circuit does (default: on with board="stock").
+    stop_at (pty): the simulation stops at this simulated time (s, boot included).
     Other keywords go to HilSim (stiffness/damping scales, pot_errors, servo_overrides, ...).
     """
     from scout_model import load_robot
@@ -375,7 +376,7 @@ def start(elf=None, *, robot="scout3", arms="both", payload: Payload = NONE,
                  seed=seed, servo_set=servo_set, stiffness_scale=stiffness_scale,
                  damping_scale=damping_scale, flexible=flexible, record=record, **bkw, **kw)
     return HilRun(sim, uart, client_timeout, process=process and uart == "pty",
-                  boot_s=boot_s if uart == "pty" else 0.0)
+                  boot_s=boot_s if uart == "pty" else 0.0, stop_at=stop_at)
 
 
 __all__ = ["start", "HilRun", "SimSerial", "BridgeError", "Payload"]
