@@ -2,9 +2,10 @@
 // plant stepped between them, in the order scout_hil.sim.HilSim.step keeps (pipelined):
 //   the plant integrates tick k on the pulses of tick k-1, the pots give tick k+1's ADC, the
 //   pulses of tick k go to the servos, tick k+1 runs.
-// A run stops early after a tick whose reply the Python side must see at once: UART bytes
-// from the firmware (stream mode: the host answers them), a reset, a marker edge. The reply of
-// the last tick run stays "in flight" as after a TICK: it follows the RUN_REPLY as a TICK_REPLY.
+// A run stops early, one tick after a tick whose reply the Python side must see: a reset, a
+// halted core, the end of a firmware MAVLink frame (stream mode: the host may answer it). The
+// reply of the last tick run stays "in flight" as after a TICK: it follows the RUN_REPLY as a
+// TICK_REPLY; the RUN_REPLY holds the one before, the reply the Python side hands over.
 #include <dlfcn.h>           // dlopen, dlsym
 #include <math.h>            // isnan
 #include <stdio.h>           // snprintf
@@ -179,6 +180,10 @@ int plant_run(const uint8_t *p, size_t len)
 	size_t rows_at = 8 + 8 * ((size_t)state_len() + 3 * P.A + N_ADC), w = rows_at;
 	size_t n_prev = 0, n_cur = 0;
 	uint32_t done = 0;
+	int stopping = 0;
+	// A tick the Python side must see ends the RUN one tick later: step() hands a tick's reply
+	// over with the next tick already running, so that one runs here too and stays in flight,
+	// and the RUN_REPLY carries the reply to hand over (one exchange per firmware frame)
 	while (done < n) {
 		double nz[N_ADC], r[4 * MAX_CH + N_ADC + 6];
 		readings(pulse, att, us);                    // tick k+done's pulses
@@ -211,12 +216,14 @@ int plant_run(const uint8_t *p, size_t len)
 		tick_run(mv, uart, done ? 0 : n_uart, done ? NO_RESET : reset_at, cycles);
 		tick_pace();
 		done++;
-		int stop = must_stop(ends, until_frame);
-		// the firmware's bytes go with the reply that stays in flight: the host reads them
-		// when the frame they belong to is whole, as it would have acted on them then
-		n_cur = tick_reply(reply_cur, stop || done == n);
-		if (stop)
+		if (stopping) {                  // the tick after the one the host must see: in flight
+			n_cur = tick_reply(reply_cur, 1);
 			break;
+		}
+		stopping = must_stop(ends, until_frame);
+		// the firmware's bytes go with the reply of the tick that ends their frame: the host
+		// reads them then, as it would have acted on them then
+		n_cur = tick_reply(reply_cur, stopping || done == n);
 	}
 	size_t h = 0;
 	h += put_u32(out + h, done);

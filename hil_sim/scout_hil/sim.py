@@ -245,10 +245,10 @@ class HilSim:
     def run_ticks(self, n: int, uart_in: bytes = b"", until_frame: bool = True) -> TickReply:
         """Up to n ticks (at least one) as step() would run them one by one, with the plant
         stepped inside the bridge (PROTOCOL.md "RUN"): the same bits, one exchange. Stops early
-        after a tick with a reset, or (until_frame, stream mode) one in which the firmware
-        ended a MAVLink frame or sent a byte outside one: the tick whose reply a host acts on
-        comes back as step() would have returned it; the firmware's bytes of a frame not yet
-        whole, and the marker edges, come with a later reply than step() would give them in.
+        at a tick with a reset, or (until_frame, stream mode) one in which the firmware ended a
+        MAVLink frame or sent a byte outside one: its reply comes back as step() would have
+        returned it (the next tick running); the firmware's bytes of a frame not yet whole,
+        and the marker edges, come with a later reply than step() would give them in.
         Returns the last reply step() would have returned. One tick at a time when the plant
         cannot go to the bridge (numpy plant, not pipelined, an on_reply hook that wants every
         tick: it sees every reply as step() gives it)."""
@@ -305,6 +305,8 @@ class HilSim:
             rec.adc_mv.extend(rows[:, 4 * N:4 * N + self.n_ch].astype(np.int64))
             rec.xo.extend(rows[:, 4 * N + self.n_ch:].copy())
         last = parse_tick_reply(p[off:off + n_prev]) if done > 1 else r_k
+        if last.resets and last is not r_k:       # the tick the RUN stopped for
+            self.resets.extend(last.resets)
         self._adc = v[used:used + self.n_ch].astype(np.int64)
         sv = last.servos
         key = [(sv[c][1], sv[c][3] & 1) for c in self._ch]

@@ -43,7 +43,7 @@ def fault_rows(f: dict) -> list:
         clear = all(isinstance(x, str) and x for x in r["failed"])
         q_ok = run.get("q_des_err_max") is None or run["q_des_err_max"] <= Q_DES_TOL
         # up to 5 % of bytes hit every upload completes within 30 s; beyond, each completes or
-        # fails saying why (issue 16's goals)
+        # fails saying why: the robustness goals
         longest = max(r["upload_s"]) if r["upload_s"] else None
         all_in_time = r["ok"] == r["trials"] and (longest is None or longest <= UPLOAD_GOAL_S)
         ok = clear and q_ok and (r["rate"] > ALL_UPLOADS_UP_TO or all_in_time)
