@@ -235,5 +235,7 @@ int plant_run(const uint8_t *p, size_t len)
 	if (wire_send(MSG_RUN_REPLY, w) < 0)
 		return -1;
 	memcpy(wire_out(), reply_cur, n_cur);
+	// the host now acts on a frame (hundreds of microseconds): sleep, leave it the CPU
+	wire_rest();
 	return wire_send(MSG_TICK_REPLY, n_cur);
 }

@@ -23,6 +23,9 @@ void wire_setup(int in, int out, int timeout_ms, int spin_for_us, volatile sig_a
 
 void wire_spin(int on) { spin = on; }
 
+static int skip_spin;                        // the next wait sleeps at once (wire_rest)
+void wire_rest(void) { skip_spin = 1; }
+
 static int io_wait(int fd, short ev)
 {
 	struct pollfd p = { .fd = fd, .events = ev };
@@ -46,7 +49,9 @@ static int io_wait(int fd, short ev)
 // wait for the wall clock anyway and do not spin (the host beside them needs the CPU).
 static int wait_input(void)
 {
-	if (spin_us > 0 && spin) {
+	int may_spin = !skip_spin;
+	skip_spin = 0;
+	if (spin_us > 0 && spin && may_spin) {
 		struct pollfd p = { .fd = proto_in, .events = POLLIN };
 		double end = now_s() + spin_us * 1e-6;
 		do {

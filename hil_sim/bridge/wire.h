@@ -12,6 +12,7 @@
 // spin_us: poll this long before sleeping on the input (see wire.c); stop: set by a signal
 void wire_setup(int in, int out, int timeout_ms, int spin_us, volatile sig_atomic_t *stop);
 void wire_spin(int on);                       // spinning only when not paced to wall time
+void wire_rest(void);                         // the next wait sleeps at once: the plant is busy
 int wire_read(uint8_t *p, size_t n);          // exactly n bytes, or -1 (EOF, timeout, signal)
 uint8_t *wire_out(void);                      // the outgoing payload (MAX_PAYLOAD bytes)
 int wire_send(uint8_t type, size_t len);      // frame and write wire_out()[0..len)

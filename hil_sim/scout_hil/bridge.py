@@ -118,6 +118,7 @@ class Bridge:
         self.stderr_text = b""
         self.log = log  # when a bytearray, every reply payload is appended (determinism checks)
         self._inflight = 0
+        self._spin = True
         self._closed = False
         try:
             t, p = self._read_msg()
@@ -158,7 +159,7 @@ class Bridge:
             except BlockingIOError:
                 if deadline is None:
                     deadline = time.monotonic() + self.timeout
-                    if not self.pace and self._spin_for_reply():
+                    if not self.pace and self._spin and self._spin_for_reply():
                         continue
                 left = deadline - time.monotonic()
                 if left <= 0:
@@ -296,7 +297,11 @@ class Bridge:
         if len(body) > MAX_PAYLOAD:
             raise ValueError(f"RUN of {n} ticks exceeds a message")
         self._write(HEADER.pack(RUN, 0, len(body)) + body)
-        t, p = self._read_msg()
+        self._spin = False                # a RUN takes milliseconds: sleep on the pipe at once
+        try:
+            t, p = self._read_msg()
+        finally:
+            self._spin = True
         if t != RUN_REPLY:
             raise BridgeError(f"expected RUN_REPLY, got type {t:#x}")
         if self.log is not None:

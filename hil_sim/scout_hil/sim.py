@@ -34,9 +34,14 @@ from .servo import ServoBank, ServoParams
 F_US = 1e6 / 16e6
 
 
+class Block(np.ndarray):
+    """Rows of several ticks at once in a Record field (a RUN's), beside single rows."""
+
+
 @dataclass
 class Record:
-    """Per-tick arrays of a run (rows appended by HilSim.step when recording)."""
+    """Per-tick arrays of a run: a row per tick appended by HilSim.step, Blocks of rows by
+    HilSim.run_ticks; read them with arrays()."""
     t: list = field(default_factory=list)
     q: list = field(default_factory=list)
     qd: list = field(default_factory=list)
@@ -45,8 +50,20 @@ class Record:
     adc_mv: list = field(default_factory=list)
     xo: list = field(default_factory=list)        # the coupling's state (the held object)
 
+    def add_block(self, **rows) -> None:
+        for k, v in rows.items():
+            getattr(self, k).append(np.asarray(v).view(Block))
+
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        out = {}
+        for k, v in self.__dict__.items():
+            if not any(isinstance(x, Block) for x in v):
+                out[k] = np.asarray(v)
+                continue
+            parts = [x.view(np.ndarray) if isinstance(x, Block) else np.asarray(x)[None]
+                     for x in v]
+            out[k] = np.concatenate(parts)
+        return out
 
 
 def _default_q0(robot, arm) -> np.ndarray:
@@ -296,14 +313,13 @@ class HilSim:
             row = 4 * N + self.n_ch + nxo
             rows = np.frombuffer(p, "<f8", done * row, off).reshape(done, row)
             off += 8 * done * row
-            rec = self.record
-            rec.t.extend((k0 + 1 + j) * self.dt for j in range(done))
-            rec.q.extend(rows[:, :N].copy())
-            rec.qd.extend(rows[:, N:2 * N].copy())
-            rec.pulse_us.extend(rows[:, 2 * N:3 * N].copy())
-            rec.attached.extend(rows[:, 3 * N:4 * N] != 0.0)
-            rec.adc_mv.extend(rows[:, 4 * N:4 * N + self.n_ch].astype(np.int64))
-            rec.xo.extend(rows[:, 4 * N + self.n_ch:].copy())
+            a = 4 * N + self.n_ch
+            # t as step() computes it: k * dt, k the tick count after the tick
+            self.record.add_block(t=np.arange(k0 + 1, k0 + 1 + done) * self.dt,
+                                  q=rows[:, :N].copy(), qd=rows[:, N:2 * N].copy(),
+                                  pulse_us=rows[:, 2 * N:3 * N].copy(),
+                                  attached=rows[:, 3 * N:4 * N] != 0.0,
+                                  adc_mv=rows[:, 4 * N:a].astype(np.int64), xo=rows[:, a:].copy())
         last = parse_tick_reply(p[off:off + n_prev]) if done > 1 else r_k
         if last.resets and last is not r_k:       # the tick the RUN stopped for
             self.resets.extend(last.resets)

@@ -78,9 +78,8 @@ def _measure(sim, watch, reset_cycle, statuses, channels) -> dict:
         before = [x for x in watch.falls[c] if x <= reset_cycle]
         first.append((after[0] - reset_cycle) / F_CPU if after else None)
         gap.append((after[0] - before[-1]) / F_CPU if after and before else None)
-    rec = sim.record
-    t = np.asarray(rec.t)
-    Q = np.asarray(rec.q)
+    rec = sim.record.arrays()
+    t, Q = rec["t"], rec["q"]
     n = sim.n
     k = Kinematics(sim.robot, [sim.robot.arms[a].base for a in sim.arm_idx])
     P = np.empty((len(t), len(sim.arm_idx), 3))
