@@ -98,29 +98,17 @@ static size_t put_f64s(uint8_t *p, const double *v, int n)
 	return sizeof(double) * (size_t)n;
 }
 
-// Reply fields: the plant's state, the servos', the grasp force
 static int state_len(void) { return P.nx + 1 + 4 * P.N; }
 
-static size_t get_state(const uint8_t *p)
+// The state a RUN carries and its RUN_REPLY returns, in their order (PROTOCOL.md): x, t, then
+// per servo its target, driving, last pulse, ever driven; copied to or from the wire
+static size_t state_copy(uint8_t *wire, int to_wire)
 {
-	size_t n = get_f64s(p, P.x, P.nx);
-	n += get_f64s(p + n, &P.t, 1);
-	n += get_f64s(p + n, P.target, P.N);
-	n += get_f64s(p + n, P.driving, P.N);
-	n += get_f64s(p + n, P.pulse_us, P.N);
-	n += get_f64s(p + n, P.ever, P.N);
-	return n;
-}
-
-static size_t put_state(uint8_t *p)
-{
-	size_t n = put_f64s(p, P.x, P.nx);
-	n += put_f64s(p + n, &P.t, 1);
-	n += put_f64s(p + n, P.target, P.N);
-	n += put_f64s(p + n, P.driving, P.N);
-	n += put_f64s(p + n, P.pulse_us, P.N);
-	n += put_f64s(p + n, P.ever, P.N);
-	n += put_f64s(p + n, P.F, 3 * P.A);
+	struct { double *v; int n; } f[] = { { P.x, P.nx }, { &P.t, 1 }, { P.target, P.N },
+		{ P.driving, P.N }, { P.pulse_us, P.N }, { P.ever, P.N } };
+	size_t n = 0;
+	for (size_t i = 0; i < sizeof f / sizeof f[0]; i++)
+		n += to_wire ? put_f64s(wire + n, f[i].v, f[i].n) : get_f64s(wire + n, f[i].v, f[i].n);
 	return n;
 }
 
@@ -171,7 +159,7 @@ int plant_run(const uint8_t *p, size_t len)
 		return fail("RUN needs dt > 0 and substeps >= 1", NULL);
 	if (tick_check(cycles, reset_at, n_uart) < 0)
 		return -1;
-	size_t off = RUN_HEAD_BYTES + get_state(p + RUN_HEAD_BYTES);
+	size_t off = RUN_HEAD_BYTES + state_copy((uint8_t *)p + RUN_HEAD_BYTES, 0);
 	double adc[N_ADC], adc_next[N_ADC], pulse[MAX_CH], att[MAX_CH];
 	off += get_f64s(p + off, adc, N_ADC);
 	const uint8_t *noise = p + off, *uart = noise + 8 * (size_t)n * N_ADC;
@@ -228,7 +216,8 @@ int plant_run(const uint8_t *p, size_t len)
 	size_t h = 0;
 	h += put_u32(out + h, done);
 	h += put_u32(out + h, (uint32_t)(done > 1 ? n_prev : 0));
-	h += put_state(out + h);
+	h += state_copy(out + h, 1);
+	h += put_f64s(out + h, P.F, 3 * P.A);                 // the grasp force
 	h += put_f64s(out + h, adc, N_ADC);              // the ADC of the tick in flight
 	memcpy(out + w, reply_prev, done > 1 ? n_prev : 0);
 	w += done > 1 ? n_prev : 0;
