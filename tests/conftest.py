@@ -1,5 +1,5 @@
 """Session fixtures of every suite: each robot is loaded (model derived or read from
-build/cache, then lambdified) once per test session. arm7 costs tens of seconds to lambdify, so
+build/cache, then lambdified) once per test session. arm7 costs about ten seconds to derive and print, so
 only the few tests that ask for it pay for it. refmodel.py (tests/model), the independent
 second derivation of the dynamics, is importable from every suite, and linkfaults.py (one fault in a frame)."""
 import sys

@@ -20,7 +20,7 @@ from . import kinematics
 from .kinematics import _exact
 from .robot import RobotSpec
 
-MODEL_VERSION = "dyn-3"   # bump when the derivation changes, to invalidate caches
+MODEL_VERSION = "dyn-4"   # bump when the derivation changes, to invalidate caches
 
 
 @dataclass
@@ -37,7 +37,8 @@ class SymbolicModel:
 
 def _simplify(e, n: int):
     # Trig simplification pays off in emitted op counts for small arms and costs minutes for
-    # large ones; beyond 4 joints the expressions are left expanded-free and CSE does the work.
+    # large ones; beyond 4 joints (_derive_large) the expressions are left expanded-free and
+    # CSE does the work.
     if n <= 4:
         return sp.trigsimp(sp.expand(e))
     return e
@@ -45,6 +46,8 @@ def _simplify(e, n: int):
 
 def derive(spec: RobotSpec) -> SymbolicModel:
     n = spec.n
+    if n > 4:
+        return _derive_large(spec)
     q = list(sp.symbols(f"q0:{n}", real=True))
     qd = list(sp.symbols(f"qd0:{n}", real=True))
     mp = sp.Symbol("m_p", nonnegative=True)
@@ -69,7 +72,6 @@ def derive(spec: RobotSpec) -> SymbolicModel:
     V += -mp * (gvec.T * pe)[0]
 
     M = M.applyfunc(lambda e: _simplify(e, n))
-    M = (M + M.T) / 2 if n > 4 else M
     g = sp.Matrix([_simplify(sp.diff(V, qi), n) for qi in q])
 
     dM = [M.diff(qi) for qi in q]
@@ -82,6 +84,68 @@ def derive(spec: RobotSpec) -> SymbolicModel:
                          jacobian=kinematics.geometric_jacobian(spec, Ts, q).applyfunc(
                              lambda e: _simplify(e, n)),
                          M=M, Cbar=Cbar, g=g)
+
+
+def _derive_large(spec: RobotSpec) -> SymbolicModel:
+    """The same model for more than 4 joints, without simplification, built so that sympy never
+    differentiates the whole mass matrix: M's entries are products of the link Jacobians, so
+    dM/dq_k comes from the product rule on those small factors (each differentiated once),
+    M_raw = sum m Jv^T Jv + Jw^T A Jw (A = R I R^T) gives
+        dM_k = sum m (dJv^T Jv + Jv^T dJv) + dJw^T A Jw + Jw^T dA Jw + Jw^T A dJw,
+        dA = dR I R^T + R I dR^T  (d = d/dq_k),
+    plus the payload's m_p (dJve^T Jve + Jve^T dJve). Differentiating M's entries instead
+    repeats the derivative of every shared factor in every entry (arm7: 30 s against 5 s).
+    M and each dM_k are made symmetric by mirroring their upper triangle (M_raw is symmetric
+    in value, not in form). Cbar and g as in `derive`."""
+    n = spec.n
+    q = list(sp.symbols(f"q0:{n}", real=True))
+    qd = list(sp.symbols(f"qd0:{n}", real=True))
+    mp = sp.Symbol("m_p", nonnegative=True)
+    Ts = kinematics.frames(spec, q)
+    gvec = sp.Matrix([_exact(x) for x in spec.gravity])
+
+    def upper(A):
+        return sp.Matrix(n, n, lambda i, j: A[min(i, j), max(i, j)])
+
+    parts = []
+    M = sp.zeros(n, n)
+    V = sp.Integer(0)
+    for i, link in enumerate(spec.links):
+        T = Ts[i + 1]
+        R, o = T[:3, :3], T[:3, 3]
+        pc = o + R * sp.Matrix([_exact(x) for x in link.com])
+        Jv = kinematics.point_jacobian(pc, q)
+        Jw = kinematics.angular_jacobian(spec, Ts, i + 1)
+        I = sp.Matrix([[_exact(x) for x in row] for row in link.inertia_matrix()])
+        m = _exact(link.mass)
+        A = R * I * R.T
+        parts.append((m, Jv, Jw, R, I, A))
+        M += m * Jv.T * Jv + Jw.T * A * Jw
+        V += -m * (gvec.T * pc)[0]
+    pe = Ts[-1][:3, 3]
+    Jve = kinematics.point_jacobian(pe, q)
+    M += mp * Jve.T * Jve
+    V += -mp * (gvec.T * pe)[0]
+    M = upper(M)
+    g = sp.Matrix([sp.diff(V, qi) for qi in q])
+
+    dM = []
+    for qk in q:
+        D = sp.zeros(n, n)
+        for m, Jv, Jw, R, I, A in parts:
+            dJv, dJw, dR = Jv.diff(qk), Jw.diff(qk), R.diff(qk)
+            dA = dR * I * R.T + R * I * dR.T
+            D += m * (dJv.T * Jv + Jv.T * dJv) + dJw.T * A * Jw + Jw.T * dA * Jw + Jw.T * A * dJw
+        dJve = Jve.diff(qk)
+        D += mp * (dJve.T * Jve + Jve.T * dJve)
+        dM.append(upper(D))
+    Cbar = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            Cbar[k, j] = sum(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qd[i]
+                             for i in range(n))
+    return SymbolicModel(q=q, qd=qd, mp=mp, fk=Ts[-1],
+                         jacobian=kinematics.geometric_jacobian(spec, Ts, q), M=M, Cbar=Cbar, g=g)
 
 
 def cache_dir() -> Path:
