@@ -35,19 +35,30 @@ class SymbolicModel:
     g: sp.Matrix           # n
 
 
-def _simplify(e, n: int):
+def _simplify(e, n: int, memo: dict | None = None):
     # Trig simplification pays off in emitted op counts for small arms and costs minutes for
     # large ones; beyond 4 joints (_derive_large) the expressions are left expanded-free and
-    # CSE does the work.
+    # CSE does the work. memo: trigsimp's result per expanded expression (M[i, j] and M[j, i]
+    # expand to the same one; trigsimp is deterministic, so the result is the same bytes).
     if n <= 4:
-        return sp.trigsimp(sp.expand(e))
+        x = sp.expand(e)
+        if memo is None:
+            return sp.trigsimp(x)
+        if x not in memo:
+            memo[x] = sp.trigsimp(x)
+        return memo[x]
     return e
 
 
-def derive(spec: RobotSpec) -> SymbolicModel:
+def derive(spec: RobotSpec, part: bool = False) -> SymbolicModel:
+    """The model of `spec`. part=True: a link part of model.perturbed_robot, of which only M,
+    Cbar and g are used, with no payload: the payload's terms are left out (m_p then appears
+    nowhere) and fk and the Jacobian are not simplified."""
     n = spec.n
     if n > 4:
-        return _derive_large(spec)
+        return _derive_large(spec, payload=not part)
+    memo: dict = {}
+    simplify = lambda e: _simplify(e, n, memo)      # noqa: E731
     q = list(sp.symbols(f"q0:{n}", real=True))
     qd = list(sp.symbols(f"qd0:{n}", real=True))
     mp = sp.Symbol("m_p", nonnegative=True)
@@ -68,25 +79,26 @@ def derive(spec: RobotSpec) -> SymbolicModel:
         V += -m * (gvec.T * pc)[0]
     pe = Ts[-1][:3, 3]
     Jve = kinematics.point_jacobian(pe, q)
-    M += mp * Jve.T * Jve
-    V += -mp * (gvec.T * pe)[0]
+    if not part:
+        M += mp * Jve.T * Jve
+        V += -mp * (gvec.T * pe)[0]
 
-    M = M.applyfunc(lambda e: _simplify(e, n))
-    g = sp.Matrix([_simplify(sp.diff(V, qi), n) for qi in q])
+    M = M.applyfunc(simplify)
+    g = sp.Matrix([simplify(sp.diff(V, qi)) for qi in q])
 
     dM = [M.diff(qi) for qi in q]
     Cbar = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            Cbar[k, j] = _simplify(sum(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])
-                                       * qd[i] for i in range(n)), n)
-    return SymbolicModel(q=q, qd=qd, mp=mp, fk=Ts[-1].applyfunc(lambda e: _simplify(e, n)),
-                         jacobian=kinematics.geometric_jacobian(spec, Ts, q).applyfunc(
-                             lambda e: _simplify(e, n)),
-                         M=M, Cbar=Cbar, g=g)
+            Cbar[k, j] = simplify(sum(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])
+                                      * qd[i] for i in range(n)))
+    fk, jac = Ts[-1], kinematics.geometric_jacobian(spec, Ts, q)
+    if not part:
+        fk, jac = fk.applyfunc(simplify), jac.applyfunc(simplify)
+    return SymbolicModel(q=q, qd=qd, mp=mp, fk=fk, jacobian=jac, M=M, Cbar=Cbar, g=g)
 
 
-def _derive_large(spec: RobotSpec) -> SymbolicModel:
+def _derive_large(spec: RobotSpec, payload: bool = True) -> SymbolicModel:
     """The same model for more than 4 joints, without simplification, built so that sympy never
     differentiates the whole mass matrix: M's entries are products of the link Jacobians, so
     dM/dq_k comes from the product rule on those small factors (each differentiated once),
@@ -124,8 +136,9 @@ def _derive_large(spec: RobotSpec) -> SymbolicModel:
         V += -m * (gvec.T * pc)[0]
     pe = Ts[-1][:3, 3]
     Jve = kinematics.point_jacobian(pe, q)
-    M += mp * Jve.T * Jve
-    V += -mp * (gvec.T * pe)[0]
+    if payload:
+        M += mp * Jve.T * Jve
+        V += -mp * (gvec.T * pe)[0]
     M = upper(M)
     g = sp.Matrix([sp.diff(V, qi) for qi in q])
 
@@ -136,8 +149,9 @@ def _derive_large(spec: RobotSpec) -> SymbolicModel:
             dJv, dJw, dR = Jv.diff(qk), Jw.diff(qk), R.diff(qk)
             dA = dR * I * R.T + R * I * dR.T
             D += m * (dJv.T * Jv + Jv.T * dJv) + dJw.T * A * Jw + Jw.T * dA * Jw + Jw.T * A * dJw
-        dJve = Jve.diff(qk)
-        D += mp * (dJve.T * Jve + Jve.T * dJve)
+        if payload:
+            dJve = Jve.diff(qk)
+            D += mp * (dJve.T * Jve + Jve.T * dJve)
         dM.append(upper(D))
     Cbar = sp.zeros(n, n)
     for k in range(n):
@@ -160,15 +174,15 @@ def model_key(spec: RobotSpec) -> str:
     return hashlib.sha256(f"{MODEL_VERSION}:{spec.digest}:{sp.__version__}".encode()).hexdigest()[:20]
 
 
-def derive_cached(spec: RobotSpec) -> SymbolicModel:
-    path = cache_dir() / f"model-{spec.name}-{model_key(spec)}.pkl"
+def derive_cached(spec: RobotSpec, part: bool = False) -> SymbolicModel:
+    path = cache_dir() / f"model-{spec.name}-{model_key(spec)}{'-part' if part else ''}.pkl"
     if path.exists():
         try:
             with path.open("rb") as f:
                 return pickle.load(f)
         except Exception:       # a stale or torn cache file is rebuilt, never trusted
             pass
-    model = derive(spec)
+    model = derive(spec, part)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".tmp{os.getpid()}")
     with tmp.open("wb") as f:

@@ -227,7 +227,9 @@ def load_robot(name_or_path, payload: float | None = None) -> Robot:
 # the payload's. So a description with link masses scaled by a_i and inertias by b_i has the
 # model  nominal + sum_i (a_i - 1) [mass part i] + (b_i - 1) [inertia part i], exactly, where
 # each part is the one model derived (and cached) from the description with every other
-# inertial parameter zeroed. 2n derivations per description, once, instead of one per sample;
+# inertial parameter zeroed, and without the payload's terms (the nominal carries the payload;
+# derived with them, the parts cost what the whole model costs: the payload's term is as large
+# as the last link's). 2n derivations per description, once, instead of one per sample;
 # per sample the sum is formed symbolically and lambdified (~0.5 s for Scout), so the plant
 # costs what the nominal model costs per call.
 
@@ -247,7 +249,8 @@ def _part_spec(spec: RobotSpec, i: int, part: str) -> RobotSpec:
 
 
 def _symbolic_sum(nominal: SymbolicModel, parts, coefs) -> SymbolicModel:
-    """nominal + sum_k c_k part_k for M, Cbar, g (kinematics unchanged); the parts carry no payload."""
+    """nominal + sum_k c_k part_k for M, Cbar, g (kinematics unchanged); the parts carry no payload
+    (derived without it; a part derived with it has it set to 0 here)."""
     import dataclasses
     out = {}
     for name in ("M", "Cbar", "g"):
@@ -290,7 +293,7 @@ def perturbed_robot(robot: Robot, mass_scale=None, inertia_scale=None, friction_
         for i in range(n):
             for part, s in (("mass", a[i]), ("inertia", b[i])):
                 if s != 1.0:
-                    parts.append(_compile(_part_spec(spec, i, part)).sym)
+                    parts.append(derive_cached(_part_spec(spec, i, part), part=True))
                     coefs.append(float(s - 1.0))
         if not parts:                   # the description's own inertial parameters: its model
             _COMPILED[new.digest] = nom
