@@ -39,8 +39,11 @@ setup: deps venv
 demo: setup firmware hil-bridge
 	$(PY) -m scout_host run line_traj --arms both
 
+# The suite on every core (pytest-xdist), a module's tests on one worker (module fixtures run
+# once); TEST_WORKERS=0 runs it in this process alone.
+TEST_WORKERS ?= auto
 test: setup firmware hil-bridge
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 
 # Slow measurements; each writes its results under build/bench/.
 BENCH_TARGETS ?=

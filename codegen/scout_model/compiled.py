@@ -19,6 +19,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 from .dynamics import cache_dir
+from .files import write_atomic
 
 
 def _source(robot) -> str:
@@ -147,7 +148,7 @@ def shared_library(stem: str, src: str, cflags=()) -> ctypes.CDLL:
     if not so.exists():
         d.mkdir(parents=True, exist_ok=True)
         c = d / f"{stem}-{key}.c"
-        c.write_text(src)
+        write_atomic(c, src)    # another process may be compiling it at this moment
         tmp = so.with_suffix(f".tmp{os.getpid()}.so")
         subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", *cflags, "-o", str(tmp), str(c),
                         "-lm"], check=True)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from buildlock import locked_run
+
 ROOT = Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build"
 GEN = BUILD / "gen"
@@ -39,8 +41,7 @@ def build_core(lib=HOST_DIR / "libscout_core.so"):
 
 def run_make(*targets):
     """Run the top Makefile (it includes firmware/firmware.mk); fail the test on error."""
-    proc = subprocess.run(["make", "-s", "-C", str(ROOT), *targets],
-                          capture_output=True, text=True)
+    proc = locked_run(["make", "-s", "-C", str(ROOT), *targets], capture_output=True, text=True)
     if proc.returncode != 0:
         pytest.fail(f"make {' '.join(targets)} failed:\n{proc.stdout}\n{proc.stderr}")
     return proc.stdout

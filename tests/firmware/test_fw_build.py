@@ -2,8 +2,8 @@
 source conventions (one-line header comment per file, a reason on every #include)."""
 import filecmp
 import re
-import subprocess
 
+from buildlock import locked_run
 from fwtest import BUILD, ROOT
 
 FW_SRC = ROOT / "firmware" / "src"
@@ -21,8 +21,8 @@ def test_mavlink_generation_is_byte_identical(firmware_build, tmp_path):
     dirs = []
     for name in ("a", "b"):
         d = tmp_path / name
-        proc = subprocess.run(["make", "-s", "-C", str(ROOT), f"MAVGEN_DIR={d}", f"{d}/.stamp"],
-                              capture_output=True, text=True)
+        proc = locked_run(["make", "-s", "-C", str(ROOT), f"MAVGEN_DIR={d}", f"{d}/.stamp"],
+                          capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         dirs.append(d)
     files = sorted(p.relative_to(dirs[0]) for p in dirs[0].rglob("*")
@@ -38,8 +38,8 @@ def test_flash_checks_the_port(firmware_build):
     for args, text in ((["flash"], "no serial port given"),
                        (["flash", "PORT=/dev/ttyNOPE0"], "does not exist"),
                        (["flash", f"PORT={ROOT / 'Makefile'}"], "not a serial")):
-        proc = subprocess.run(["make", "-s", "-C", str(ROOT), *args], capture_output=True,
-                              text=True, timeout=60)
+        proc = locked_run(["make", "-s", "-C", str(ROOT), *args], capture_output=True,
+                          text=True, timeout=60)
         assert proc.returncode != 0 and text in proc.stderr, (args, proc.stderr)
 
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from buildlock import locked_run
+
 REPO = Path(__file__).resolve().parents[2]
 FW_SRC = Path(__file__).resolve().parent / "fw" / "hil_testfw.c"
 
@@ -16,8 +18,7 @@ def bridge_exe() -> Path:
     if not shutil.which("pkg-config") or subprocess.run(
             ["pkg-config", "--exists", "simavr"]).returncode != 0:
         pytest.fail("libsimavr-dev missing: run `make deps` (as root)")
-    subprocess.run(["make", "-s", "-f", "hil_sim/hil.mk", "hil-bridge", "BUILD=build"],
-                   cwd=REPO, check=True)
+    locked_run(["make", "-s", "-f", "hil_sim/hil.mk", "hil-bridge", "BUILD=build"], cwd=REPO, check=True)
     exe = REPO / "build" / "hil" / "scout-bridge"
     assert exe.exists()
     return exe
@@ -40,8 +41,8 @@ def scout_elf() -> Path:
     (a directory of its own, so a concurrent `make firmware` cannot race this one)."""
     if not shutil.which("avr-gcc"):
         pytest.fail("avr-gcc missing: run `make deps` (as root)")
-    proc = subprocess.run(["make", "-s", "firmware", "LAW=psa1", "BUILD=build/hil/fw"], cwd=REPO,
-                          capture_output=True, text=True)
+    proc = locked_run(["make", "-s", "firmware", "LAW=psa1", "BUILD=build/hil/fw"], cwd=REPO,
+                      capture_output=True, text=True)
     if proc.returncode != 0:
         pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
     elf = REPO / "build" / "hil" / "fw" / "firmware" / "scout.elf"
@@ -53,8 +54,8 @@ def scout_elf() -> Path:
 def elf_200hz() -> Path:
     """The product firmware: the default law (psa1g40q, fixed point) and the default 200 Hz
     control period, built into build/hil/fw-200hz."""
-    proc = subprocess.run(["make", "-s", "firmware", "LAW=psa1g40q", "BUILD=build/hil/fw-200hz"],
-                          cwd=REPO, capture_output=True, text=True)
+    proc = locked_run(["make", "-s", "firmware", "LAW=psa1g40q", "BUILD=build/hil/fw-200hz"],
+                      cwd=REPO, capture_output=True, text=True)
     if proc.returncode != 0:
         pytest.fail("make firmware failed:\n" + proc.stdout[-3000:] + proc.stderr[-3000:])
     return REPO / "build" / "hil" / "fw-200hz" / "firmware" / "scout.elf"

@@ -17,6 +17,7 @@ import pytest
 import serial
 
 import scout_hil
+from buildlock import locked_run
 from scout_model import Payload
 from scout_hil.protocol import RESET_PORT_OPEN
 from scout_hil.sim import HilSim
@@ -38,6 +39,10 @@ def flashed(tmp_path_factory, bridge_exe):
     if not BOOTLOADER.exists():
         pytest.fail(f"{BOOTLOADER} missing: `make deps` installs arduino-core-avr")
     flash = tmp_path_factory.mktemp("board") / "mega2560.flash"
+    # what `make flash` builds, built first under the tests' make lock (tests/buildlock.py), so
+    # that the flash itself builds nothing while another test's make may run
+    pre = locked_run(["make", "-s", "-C", str(REPO), "firmware"], capture_output=True, text=True)
+    assert pre.returncode == 0, pre.stdout[-3000:] + pre.stderr[-3000:]
     with scout_hil.start(board="stock", flash=flash, uart="pty", pace=1.0, boot_s=0.2,
                          process=True) as run:
         proc = subprocess.run(["make", "-s", "-C", str(REPO), "flash", f"PORT={run.port}"],

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from buildlock import locked_run
+
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # hosttest.py: the CLI runners
 
@@ -19,8 +21,8 @@ def sim_built():
     """The firmware ELF, the simulator bridge and the dialect module; made by their make rules
     when missing (`make test` is expected to have built them: make knows when they are stale)."""
     if not all((REPO / p).exists() for p in BUILT):
-        r = subprocess.run(["make", "-s", "firmware", "hil-bridge"], cwd=REPO, capture_output=True,
-                           text=True)
+        r = locked_run(["make", "-s", "firmware", "hil-bridge"], cwd=REPO, capture_output=True,
+                       text=True)
         if r.returncode != 0:
             pytest.fail("make firmware hil-bridge failed:\n" + r.stdout[-2000:] + r.stderr[-2000:])
     for p in BUILT:
@@ -32,7 +34,7 @@ def sim_built():
 def dialect_built():
     """The generated dialect module (the link and the scripted firmware of fakefw.py use it)."""
     if not (REPO / BUILT[2]).exists():
-        r = subprocess.run(["make", "-s", "firmware-gen"], cwd=REPO, capture_output=True, text=True)
+        r = locked_run(["make", "-s", "firmware-gen"], cwd=REPO, capture_output=True, text=True)
         if r.returncode != 0:
             pytest.fail("make firmware-gen failed:\n" + r.stdout[-2000:] + r.stderr[-2000:])
     return REPO / BUILT[2]

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from buildlock import locked_run
 from fwtest import BUILD, GEN, ROOT
 
 SMOKE_SECONDS = int(os.environ.get("SCOUT_FUZZ_SMOKE_SECONDS", "30"))
@@ -24,7 +25,7 @@ def make_cmd():
 
 @pytest.fixture(scope="module")
 def fuzz_bin(firmware_build):
-    proc = subprocess.run(make_cmd() + ["fuzz-build"], capture_output=True, text=True)
+    proc = locked_run(make_cmd() + ["fuzz-build"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return BUILD / "fuzz" / "fuzz_link"
 
@@ -77,6 +78,11 @@ def test_seeds_reach_what_they_name(fuzz_bin, mav, tmp_path):
 
 def test_fuzz_smoke_no_crash(fuzz_bin, tmp_path):
     report = BUILD / "robustness" / "fuzz-smoke"
+    # what `make fuzz` builds (the coverage build), built first under the tests' make lock
+    # (tests/buildlock.py), so that the 30 s run itself builds nothing and holds no lock
+    pre = locked_run(make_cmd() + [str((BUILD / "fuzz" / "fuzz_link_cov").relative_to(ROOT))],
+                     capture_output=True, text=True)
+    assert pre.returncode == 0, pre.stdout + pre.stderr
     cmd = make_cmd() + ["fuzz", f"FUZZ_SECONDS={SMOKE_SECONDS}", f"FUZZ_REPORT={report}",
                         f"FUZZ_CORPUS={tmp_path / 'corpus'}",
                         f"FUZZ_ARTIFACTS={tmp_path / 'artifacts'}"]
