@@ -3,8 +3,8 @@
 Lagrangian form from link Jacobians: M = sum m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i, plus
 a point payload m_p at the end effector, kept as the symbol `m_p` so one derivation serves
 every payload. Cbar_kj = sum_i Gamma_ijk qd_i with the Christoffel symbols of M, so that
-c = Cbar qd and Mdot - 2 Cbar is skew. g = dV/dq. The result is cached on disk by the
-description's hash (and this module's version), since sympy derivation dominates start-up.
+c = Cbar qd and Mdot - 2 Cbar is skew. g = dV/dq. The result is cached on disk by the hash of
+what it is derived from (and this module's version), since sympy derivation dominates start-up.
 """
 from __future__ import annotations
 
@@ -170,12 +170,16 @@ def cache_dir() -> Path:
 
 
 def model_key(spec: RobotSpec) -> str:
-    """Cache key of a description's model: its bytes, this derivation's version, sympy's."""
-    return hashlib.sha256(f"{MODEL_VERSION}:{spec.digest}:{sp.__version__}".encode()).hexdigest()[:20]
+    """Cache key of a description's model: what the derivation reads of it (D-H table, joint
+    types, links, gravity), this derivation's version, sympy's. Not the file's bytes: two
+    descriptions that differ only elsewhere (scout3 and scout3_flex: flexible joints, friction,
+    limits, calibration) have one model, derived once."""
+    inputs = repr((spec.dh, tuple(j.revolute for j in spec.joints), spec.links, spec.gravity))
+    return hashlib.sha256(f"{MODEL_VERSION}:{inputs}:{sp.__version__}".encode()).hexdigest()[:20]
 
 
 def derive_cached(spec: RobotSpec, part: bool = False) -> SymbolicModel:
-    path = cache_dir() / f"model-{spec.name}-{model_key(spec)}{'-part' if part else ''}.pkl"
+    path = cache_dir() / f"model-{model_key(spec)}{'-part' if part else ''}.pkl"
     if path.exists():
         try:
             with path.open("rb") as f:

@@ -65,7 +65,7 @@ def _compile(spec: RobotSpec) -> _Compiled:
     if spec.digest in _COMPILED:
         return _COMPILED[spec.digest]
     s = derive_cached(spec)
-    path = cache_dir() / f"num-{spec.name}-{model_key(spec)}.py"
+    path = cache_dir() / f"num-{model_key(spec)}.py"
     src = None
     if path.exists():
         src = path.read_text()

@@ -149,7 +149,7 @@ class RobotSpec:
     arms: tuple[Arm, ...]
     control: ControlWeights
     flexible: Flexible | None
-    digest: str = field(compare=False)   # sha256 of the file's bytes: the model cache key
+    digest: str = field(compare=False)   # sha256 of the file's bytes (the disk cache keys models by dynamics.model_key)
 
     @property
     def n(self) -> int:
