@@ -69,8 +69,9 @@ class SerialPort:
         except (BlockingIOError, InterruptedError):
             return b""
         except OSError as e:
-            raise LinkLost(f"{self.name}: read failed ({e.strerror or e}): device gone or "
-                           "simulator stopped") from None
+            # whichever call notices first says it the same way: EOF, EIO, a failed write
+            raise LinkLost(f"{self.name}: read failed ({e.strerror or e}): device disconnected "
+                           "(or the simulator stopped)") from None
         if not data:
             raise LinkLost(f"{self.name}: end of file: device disconnected")
         return data
@@ -82,7 +83,7 @@ class SerialPort:
         except serial.SerialTimeoutException:
             raise LinkLost(f"{self.name}: writes blocked for 2 s (device not reading)") from None
         except (serial.SerialException, OSError) as e:
-            raise LinkLost(f"{self.name}: write failed: {e}") from None
+            raise LinkLost(f"{self.name}: write failed ({e}): device disconnected") from None
 
     def reset_input_buffer(self) -> None:
         self._ser.reset_input_buffer()
