@@ -45,6 +45,7 @@ void upload_init(upload_t *u)
     u->retries = 0;
     u->last_ms = 0;
     u->ignored = 0;
+    u->asked_again = 0;
     u->have_done = 0;
 }
 
@@ -81,6 +82,7 @@ void upload_on_count(upload_t *u, traj_t *stage, uint16_t id, uint16_t count, fl
     u->count = count;
     u->next = 0;
     u->retries = 0;
+    u->asked_again = 0;
     stage->id = id;
     stage->count = 0;
     stage->ff_scale = ff_scale;
@@ -103,9 +105,14 @@ uint8_t upload_on_item(upload_t *u, traj_t *stage, const traj_limits_t *lim, uin
         u->ignored++;
         /* The host repeats the item just stored when our request for the next one was lost:
            ask again at once rather than at the timeout (MAVLink's mission protocol does the
-           same). Other seqs (reordered, stale): the timeout re-requests what is missing. */
-        if ((uint16_t)(seq + 1u) == u->next)
+           same), but once per stored item: on a link that duplicates frames every copy would
+           else bring one more request, each answered with an item that may be duplicated in
+           turn, and the requests multiply from item to item. Other seqs (reordered, stale),
+           and repeats after that one: the timeout re-requests what is missing. */
+        if ((uint16_t)(seq + 1u) == u->next && !u->asked_again) {
+            u->asked_again = 1;
             request(u, now, out);
+        }
         return 0;
     }
     err = traj_check_item(w, seq ? &stage->wp[seq - 1] : 0, stage->ff_scale, lim, &joint);
@@ -116,6 +123,7 @@ uint8_t upload_on_item(upload_t *u, traj_t *stage, const traj_limits_t *lim, uin
     stage->wp[seq] = *w;
     u->next++;
     u->retries = 0;
+    u->asked_again = 0;
     if (u->next < u->count) {
         request(u, now, out);
         return 0;

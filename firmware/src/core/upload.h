@@ -33,6 +33,7 @@ typedef struct {
     uint8_t retries;
     uint32_t last_ms;     /* when the current request was sent */
     uint16_t ignored;     /* items with an unexpected seq (duplicates, reordering) */
+    uint8_t asked_again;  /* the next item was asked for again since the last one was stored */
     uint8_t have_done;    /* the last finished upload, to answer retried items */
     upload_msg_t done;
 } upload_t;
