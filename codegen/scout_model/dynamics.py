@@ -67,14 +67,7 @@ def derive(spec: RobotSpec, part: bool = False) -> SymbolicModel:
 
     M = sp.zeros(n, n)
     V = sp.Integer(0)
-    for i, link in enumerate(spec.links):
-        T = Ts[i + 1]
-        R, o = T[:3, :3], T[:3, 3]
-        pc = o + R * sp.Matrix([_exact(x) for x in link.com])
-        Jv = kinematics.point_jacobian(pc, q)
-        Jw = kinematics.angular_jacobian(spec, Ts, i + 1)
-        I = sp.Matrix([[_exact(x) for x in row] for row in link.inertia_matrix()])
-        m = _exact(link.mass)
+    for m, pc, Jv, Jw, R, I in _link_terms(spec, q, Ts):
         M += m * Jv.T * Jv + Jw.T * (R * I * R.T) * Jw
         V += -m * (gvec.T * pc)[0]
     pe = Ts[-1][:3, 3]
@@ -96,6 +89,19 @@ def derive(spec: RobotSpec, part: bool = False) -> SymbolicModel:
     if not part:
         fk, jac = fk.applyfunc(simplify), jac.applyfunc(simplify)
     return SymbolicModel(q=q, qd=qd, mp=mp, fk=fk, jacobian=jac, M=M, Cbar=Cbar, g=g)
+
+
+def _link_terms(spec: RobotSpec, q, Ts):
+    """Per link: its mass, centre of mass (base frame), the linear Jacobian of that point, the
+    angular Jacobian, its rotation and its inertia about the centre of mass (link frame)."""
+    for i, link in enumerate(spec.links):
+        T = Ts[i + 1]
+        R, o = T[:3, :3], T[:3, 3]
+        pc = o + R * sp.Matrix([_exact(x) for x in link.com])
+        Jv = kinematics.point_jacobian(pc, q)
+        Jw = kinematics.angular_jacobian(spec, Ts, i + 1)
+        I = sp.Matrix([[_exact(x) for x in row] for row in link.inertia_matrix()])
+        yield _exact(link.mass), pc, Jv, Jw, R, I
 
 
 def _derive_large(spec: RobotSpec, payload: bool = True) -> SymbolicModel:
@@ -122,14 +128,7 @@ def _derive_large(spec: RobotSpec, payload: bool = True) -> SymbolicModel:
     parts = []
     M = sp.zeros(n, n)
     V = sp.Integer(0)
-    for i, link in enumerate(spec.links):
-        T = Ts[i + 1]
-        R, o = T[:3, :3], T[:3, 3]
-        pc = o + R * sp.Matrix([_exact(x) for x in link.com])
-        Jv = kinematics.point_jacobian(pc, q)
-        Jw = kinematics.angular_jacobian(spec, Ts, i + 1)
-        I = sp.Matrix([[_exact(x) for x in row] for row in link.inertia_matrix()])
-        m = _exact(link.mass)
+    for m, pc, Jv, Jw, R, I in _link_terms(spec, q, Ts):
         A = R * I * R.T
         parts.append((m, Jv, Jw, R, I, A))
         M += m * Jv.T * Jv + Jw.T * A * Jw
