@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+
+from .files import read_toml
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
 
@@ -282,14 +283,7 @@ def resolve_path(name_or_path: str | Path) -> Path:
 
 def load_spec(name_or_path: str | Path) -> RobotSpec:
     path = resolve_path(name_or_path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise RobotDescriptionError(f"{path}: cannot read: {e.strerror}") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise RobotDescriptionError(f"{path}: not valid TOML: {e}") from None
+    data, raw = read_toml(path, RobotDescriptionError)
     ctx = _Ctx(str(path))
     ctx.table(data, "", TOP_REQUIRED, TOP_OPTIONAL)
 

@@ -12,12 +12,13 @@ before t = 0 and after the last point the trajectory rests at its end points.
 """
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import sympy as sp
+
+from .files import read_toml
 
 TRAJ_DIR = Path(__file__).resolve().parent.parent / "trajectories"
 _T = sp.Symbol("t", real=True)
@@ -98,12 +99,7 @@ def load_trajectory(name_or_path) -> Trajectory:
             raise TrajectoryError(f"{name_or_path}: no such trajectory (known: {known})")
         p = cand
     path = str(p)
-    try:
-        data = tomllib.loads(p.read_text())
-    except OSError as e:
-        raise TrajectoryError(f"{path}: cannot read: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise TrajectoryError(f"{path}: not valid TOML: {e}") from None
+    data, _ = read_toml(p, TrajectoryError)
     allowed = {"name", "description", "robot", "duration", "start", "velocity", "position",
                "angle", "angular_velocity", "start_angle"}
     if "points" in data:

@@ -273,15 +273,11 @@ def write_params(link, res: dict, prm: dict) -> dict:
 
 
 def apply_file(args, robot, path: Path) -> int:
-    import tomllib
+    from scout_model.files import read_toml
+
     from ..link import params
     from ..session import Session
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise UserError(f"{path}: cannot read: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise UserError(f"{path}: not valid TOML: {e}") from None
+    data, _ = read_toml(path, UserError)
     values = data.get("params")
     if not isinstance(values, dict) or not values:
         raise UserError(f"{path}: params: missing table of parameter values")
