@@ -30,8 +30,9 @@ def line():
 
 @pytest.fixture(scope="session")
 def cluster():
-    """A local Dask cluster (in-process workers) for the --scheduler path."""
+    """A local Dask cluster (in-process workers) for the --scheduler path; its dashboard on any
+    free port (two test workers may each start one)."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c
